@@ -1,0 +1,7 @@
+"""Maximum-entropy reinforcement learning as drop-in Stable-Baselines3 classes."""
+
+from sb3_maxent.common.temperature import Temperature
+from sb3_maxent.sacd import SACD
+from sb3_maxent.version import __version__
+
+__all__ = ["SACD", "Temperature", "__version__"]

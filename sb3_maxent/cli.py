@@ -1,0 +1,125 @@
+"""The ``sb3-maxent`` command.
+
+    sb3-maxent train --algo sacd --env CartPole-v1 -P
+
+``train`` uses rl-baselines3-zoo's flag names: it reads ``zoo_configs/<algo>.yml`` (or
+``--conf-file``), trains with a progress bar when ``-P`` is given, saves the model to
+``<log folder>/<algo>/<env>_<n>/<env>.zip`` as the zoo does, and prints the return of
+``--eval-episodes`` deterministic evaluation episodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from sb3_maxent.zoo.hyperparams import ConfigError, load_hyperparams, parse_literal
+
+#: Zoo keys (as in rl_zoo3's ALGOS) of the package's algorithms.
+ALGOS: dict[str, str] = {"sacd": "sb3_maxent.SACD"}
+
+
+class UsageError(Exception):
+    """Bad command-line input: reported on one line, exit status 2."""
+
+
+def _algo_class(name: str) -> Any:
+    import sb3_maxent
+
+    if name not in ALGOS:
+        raise UsageError(f"unknown --algo {name!r}; choose from {', '.join(sorted(ALGOS))}")
+    return getattr(sb3_maxent, ALGOS[name].rsplit(".", 1)[1])
+
+
+def _key_values(pairs: list[str]) -> dict[str, Any]:
+    """``--hyperparams learning_rate:1e-3 policy_kwargs:"dict(net_arch=[32])"`` read as data."""
+    values: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, text = pair.partition(":")
+        if not sep or not key:
+            raise UsageError(f"--hyperparams {pair!r}: write key:value, e.g. learning_rate:0.001")
+        try:
+            values[key] = parse_literal(text)
+        except ConfigError:
+            values[key] = text  # a bare word such as auto or lin_0.5_0.005
+    return values
+
+
+def _next_run_folder(log_folder: Path, algo: str, env_id: str) -> Path:
+    folder = log_folder / algo
+    runs = [int(p.name.rsplit("_", 1)[1]) for p in folder.glob(f"{env_id}_*") if p.name.rsplit("_", 1)[1].isdigit()]
+    return folder / f"{env_id}_{max(runs, default=0) + 1}"
+
+
+def train(args: argparse.Namespace) -> int:
+    import gymnasium as gym
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+
+    algo_class = _algo_class(args.algo)
+    try:
+        gym.spec(args.env)
+    except gym.error.Error:
+        raise UsageError(f"unknown --env {args.env!r}: not a registered Gymnasium id") from None
+    hyperparams = load_hyperparams(args.algo, args.env, conf_file=args.conf_file)
+    hyperparams.update(_key_values(args.hyperparams))
+    n_timesteps = int(args.n_timesteps if args.n_timesteps > 0 else hyperparams.pop("n_timesteps", 100_000))
+    hyperparams.pop("n_timesteps", None)
+    policy = hyperparams.pop("policy", "MlpPolicy")
+    n_envs = int(hyperparams.pop("n_envs", 1))
+    if args.seed is not None:
+        hyperparams["seed"] = args.seed
+
+    save_folder = _next_run_folder(Path(args.log_folder), args.algo, args.env)
+    env = make_vec_env(args.env, n_envs=n_envs, seed=args.seed)
+    try:
+        model = algo_class(policy, env, tensorboard_log=args.tensorboard_log, verbose=args.verbose, **hyperparams)
+    except (TypeError, ValueError) as error:
+        raise UsageError(f"bad hyperparameter for {args.algo}: {error}") from None
+    print(f"Training {args.algo} on {args.env} for {n_timesteps} steps; saving to {save_folder}")
+    model.learn(n_timesteps, progress_bar=args.progress)
+    save_folder.mkdir(parents=True, exist_ok=True)
+    model.save(save_folder / f"{args.env}.zip")
+
+    if args.eval_episodes > 0:
+        eval_env = Monitor(gym.make(args.env))
+        eval_env.reset(seed=None if args.seed is None else args.seed + 10_000)
+        mean, std = evaluate_policy(model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True)
+        print(f"Evaluation over {args.eval_episodes} deterministic episodes: mean return {mean:.1f} +/- {std:.1f}")
+    print(f"Saved {save_folder / f'{args.env}.zip'}")
+    return 0
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="sb3-maxent", description="Maximum-entropy RL with Stable-Baselines3")
+    commands = parser.add_subparsers(dest="command", required=True)
+    p = commands.add_parser("train", help="train an agent from zoo_configs/<algo>.yml")
+    p.add_argument("--algo", required=True, help=f"algorithm ({', '.join(sorted(ALGOS))})")
+    p.add_argument("--env", required=True, help="Gymnasium environment id")
+    p.add_argument("-n", "--n-timesteps", type=int, default=-1, help="overrides n_timesteps of the config")
+    p.add_argument("-f", "--log-folder", default="logs", help="where to save the model")
+    p.add_argument("--conf-file", default=None, help="YAML file instead of zoo_configs/<algo>.yml")
+    p.add_argument("--hyperparams", nargs="+", default=[], metavar="KEY:VALUE", help="override hyperparameters")
+    p.add_argument("--seed", type=int, default=None, help="random seed")
+    p.add_argument("--eval-episodes", type=int, default=10, help="deterministic episodes to evaluate at the end")
+    p.add_argument("-tb", "--tensorboard-log", default=None, help="TensorBoard log folder")
+    p.add_argument("-P", "--progress", action="store_true", help="show a progress bar")
+    p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity")
+    p.set_defaults(func=train)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = make_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (UsageError, ConfigError) as error:
+        print(f"sb3-maxent {args.command}: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

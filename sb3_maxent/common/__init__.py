@@ -1,0 +1,1 @@
+"""Pieces shared by every algorithm: temperature, schedules, losses, the off-policy base class."""

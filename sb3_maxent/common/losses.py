@@ -1,0 +1,116 @@
+"""Losses and targets as small pure functions, each with the equation it implements.
+
+Shapes are written in the comments: ``B`` batch size, ``N`` number of critics, ``A`` number of
+discrete actions. Every function is tested against a case computed by hand in ``tests/test_losses.py``.
+"""
+
+from __future__ import annotations
+
+import torch as th
+
+
+def _check_shape(name: str, tensor: th.Tensor, shape: tuple[int, ...]) -> None:
+    if tuple(tensor.shape) != shape:
+        raise ValueError(f"{name} has shape {tuple(tensor.shape)}, expected {shape}")
+
+
+def categorical_entropy(probs: th.Tensor, log_probs: th.Tensor) -> th.Tensor:
+    """Shannon entropy of categorical policies, ``H = -sum_a pi(a) log pi(a)``.
+
+    ``log_probs`` must come from ``log_softmax`` (finite even where ``probs`` is 0), so that
+    ``0 * log 0`` contributes 0 and not NaN.
+
+    :param probs: (B, A)
+    :param log_probs: (B, A)
+    :return: (B,)
+    """
+    return -(probs * log_probs).sum(dim=-1)
+
+
+def discrete_soft_target(
+    rewards: th.Tensor,
+    dones: th.Tensor,
+    discounts: th.Tensor | float,
+    next_probs: th.Tensor,
+    next_log_probs: th.Tensor,
+    next_q_values_target: th.Tensor,
+    ent_coef: th.Tensor | float,
+) -> th.Tensor:
+    """Soft TD target of discrete SAC (Christodoulou 2019, arXiv 1910.07207, eqs. 9-10 with twin critics).
+
+    ``y = r + gamma (1 - d) sum_a pi(a|s') [min_i Qbar_i(s', a) - alpha log pi(a|s')]``
+
+    The expectation over next actions is an exact sum over the categorical policy, not a sample.
+
+    :param rewards: (B, 1)
+    :param dones: (B, 1) termination flags (truncations are already 0 in SB3's buffers)
+    :param discounts: gamma, or (B, 1) per-sample discounts of n-step returns
+    :param next_probs: (B, A) pi(.|s')
+    :param next_log_probs: (B, A) log pi(.|s') from log_softmax
+    :param next_q_values_target: (B, N, A) target critics at s'
+    :param ent_coef: alpha, a float or a (1,) tensor
+    :return: (B, 1)
+    """
+    batch_size, n_actions = next_probs.shape
+    _check_shape("rewards", rewards, (batch_size, 1))
+    _check_shape("dones", dones, (batch_size, 1))
+    if next_q_values_target.dim() != 3 or next_q_values_target.shape[::2] != (batch_size, n_actions):
+        raise ValueError(
+            f"next_q_values_target has shape {tuple(next_q_values_target.shape)}, "
+            f"expected ({batch_size}, n_critics, {n_actions})"
+        )
+    min_next_q = next_q_values_target.min(dim=1).values  # (B, A)
+    next_v = (next_probs * (min_next_q - ent_coef * next_log_probs)).sum(dim=-1, keepdim=True)  # (B, 1)
+    return rewards + (1.0 - dones) * discounts * next_v
+
+
+def critic_loss(
+    current_q_values: th.Tensor, target_q_values: th.Tensor, weights: th.Tensor | None = None
+) -> tuple[th.Tensor, th.Tensor]:
+    """Soft Bellman residual summed over critics (Haarnoja 2018, arXiv 1801.01290, eq. 5).
+
+    ``L = 1/2 sum_i mean_b w_b (Q_i(s_b, a_b) - y_b)^2``; with ``weights=None`` every ``w_b = 1``,
+    which equals SB3 SAC's ``0.5 * sum(F.mse_loss(q_i, y))``. ``weights`` are importance weights
+    from prioritized replay.
+
+    :param current_q_values: (B, N) each critic's value of the stored action
+    :param target_q_values: (B, 1) the target ``y``, without gradient
+    :param weights: optional (B, 1) importance weights
+    :return: the scalar loss and the TD errors ``Q_i - y`` of shape (B, N), detached
+    """
+    if current_q_values.dim() != 2 or target_q_values.shape != (current_q_values.shape[0], 1):
+        raise ValueError(
+            f"current_q_values {tuple(current_q_values.shape)} must be (B, n_critics) and "
+            f"target_q_values {tuple(target_q_values.shape)} must be (B, 1)"
+        )
+    td_errors = current_q_values - target_q_values.detach()  # (B, N)
+    squared = td_errors.pow(2)
+    if weights is not None:
+        _check_shape("weights", weights, target_q_values.shape)
+        squared = squared * weights
+    loss = 0.5 * squared.mean(dim=0).sum()
+    return loss, td_errors.detach()
+
+
+def discrete_actor_loss(
+    probs: th.Tensor, log_probs: th.Tensor, q_values: th.Tensor, ent_coef: th.Tensor | float
+) -> th.Tensor:
+    """Policy loss of discrete SAC (Christodoulou 2019, eq. 12).
+
+    ``J_pi = mean_s sum_a pi(a|s) [alpha log pi(a|s) - min_i Q_i(s, a)]``
+
+    Summed over actions, not averaged (averaging would scale the loss by ``1/A``). The critics are
+    detached: only the policy receives this gradient.
+
+    :param probs: (B, A)
+    :param log_probs: (B, A) from log_softmax
+    :param q_values: (B, N, A) critics at s
+    :param ent_coef: alpha
+    :return: scalar loss
+    """
+    if q_values.dim() != 3 or q_values.shape[::2] != probs.shape:
+        raise ValueError(
+            f"q_values {tuple(q_values.shape)} must be (B, n_critics, A) with (B, A) = {tuple(probs.shape)}"
+        )
+    min_q = q_values.detach().min(dim=1).values  # (B, A)
+    return (probs * (ent_coef * log_probs - min_q)).sum(dim=-1).mean()

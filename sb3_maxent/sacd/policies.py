@@ -1,0 +1,295 @@
+"""Policies of discrete SAC: a categorical actor and critics that map a state to one value per action."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import BaseModel, BasePolicy
+from stable_baselines3.common.torch_layers import (
+    BaseFeaturesExtractor,
+    CombinedExtractor,
+    FlattenExtractor,
+    NatureCNN,
+    create_mlp,
+    get_actor_critic_arch,
+)
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import nn
+
+
+class DiscreteActor(BasePolicy):
+    """Categorical policy ``pi(.|s) = softmax(logits(s))``.
+
+    :param observation_space: observation space
+    :param action_space: a ``Discrete`` action space
+    :param net_arch: hidden layer sizes
+    :param features_extractor: network that turns observations into features
+    :param features_dim: number of features
+    :param activation_fn: activation function
+    :param normalize_images: whether to divide image observations by 255
+    """
+
+    action_space: spaces.Discrete
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Discrete,
+        net_arch: list[int],
+        features_extractor: nn.Module,
+        features_dim: int,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        normalize_images: bool = True,
+    ):
+        super().__init__(
+            observation_space,
+            action_space,
+            features_extractor=features_extractor,
+            normalize_images=normalize_images,
+        )
+        self.net_arch = net_arch
+        self.features_dim = features_dim
+        self.activation_fn = activation_fn
+        self.logits_net = nn.Sequential(*create_mlp(features_dim, int(action_space.n), net_arch, activation_fn))
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            dict(
+                net_arch=self.net_arch,
+                features_dim=self.features_dim,
+                activation_fn=self.activation_fn,
+                features_extractor=self.features_extractor,
+            )
+        )
+        return data
+
+    def logits(self, obs: PyTorchObs) -> th.Tensor:
+        """Unnormalised log-probabilities, shape (B, A)."""
+        return self.logits_net(self.extract_features(obs, self.features_extractor))
+
+    def action_probs(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
+        """Probabilities and log-probabilities of every action, both (B, A).
+
+        ``log_softmax`` keeps ``log pi`` finite where ``pi`` underflows to 0 (``log 0`` would be -inf
+        and ``0 * -inf`` NaN in the losses).
+        """
+        log_probs = th.log_softmax(self.logits(obs), dim=-1)
+        return log_probs.exp(), log_probs
+
+    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        logits = self.logits(obs)
+        if deterministic:
+            return logits.argmax(dim=-1)
+        return th.distributions.Categorical(logits=logits).sample()
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        return self(observation, deterministic)
+
+
+class DiscreteCritic(BaseModel):
+    """``n_critics`` independent Q-networks, each mapping a state to one value per action.
+
+    :param observation_space: observation space
+    :param action_space: a ``Discrete`` action space
+    :param net_arch: hidden layer sizes of each Q-network
+    :param features_extractor: network that turns observations into features
+    :param features_dim: number of features
+    :param activation_fn: activation function
+    :param normalize_images: whether to divide image observations by 255
+    :param n_critics: number of Q-networks (2 = the twin critics of SAC)
+    :param share_features_extractor: whether the features extractor is the actor's
+        (then only the actor loss trains it, as in SB3's SAC)
+    """
+
+    features_extractor: BaseFeaturesExtractor
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Discrete,
+        net_arch: list[int],
+        features_extractor: BaseFeaturesExtractor,
+        features_dim: int,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        normalize_images: bool = True,
+        n_critics: int = 2,
+        share_features_extractor: bool = False,
+    ):
+        super().__init__(
+            observation_space,
+            action_space,
+            features_extractor=features_extractor,
+            normalize_images=normalize_images,
+        )
+        if n_critics < 1:
+            raise ValueError(f"n_critics must be at least 1, got {n_critics}")
+        self.share_features_extractor = share_features_extractor
+        self.n_critics = n_critics
+        n_actions = int(action_space.n)
+        self.q_networks = nn.ModuleList(
+            nn.Sequential(*create_mlp(features_dim, n_actions, net_arch, activation_fn)) for _ in range(n_critics)
+        )
+
+    def forward(self, obs: PyTorchObs) -> th.Tensor:
+        """Q-values of every action for every critic, shape (B, n_critics, A)."""
+        # A shared features extractor is trained by the actor only (SB3's convention for SAC).
+        with th.set_grad_enabled(not self.share_features_extractor):
+            features = self.extract_features(obs, self.features_extractor)
+        return th.stack([q_net(features) for q_net in self.q_networks], dim=1)
+
+
+class SACDPolicy(BasePolicy):
+    """Actor, critics and target critics of discrete SAC.
+
+    :param observation_space: observation space
+    :param action_space: a ``Discrete`` action space
+    :param lr_schedule: learning-rate schedule (could be constant)
+    :param net_arch: hidden layers, a list shared by actor and critics or
+        ``dict(pi=[...], qf=[...])``; default ``[256, 256]`` (``[]`` after a ``NatureCNN``)
+    :param activation_fn: activation function
+    :param features_extractor_class: features extractor to use
+    :param features_extractor_kwargs: keyword arguments for the features extractor
+    :param normalize_images: whether to divide image observations by 255
+    :param optimizer_class: optimizer, ``th.optim.Adam`` by default
+    :param optimizer_kwargs: optimizer keyword arguments, excluding the learning rate
+    :param n_critics: number of critics
+    :param share_features_extractor: share the features extractor between actor and critics
+    """
+
+    actor: DiscreteActor
+    critic: DiscreteCritic
+    critic_target: DiscreteCritic
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        net_arch: list[int] | dict[str, list[int]] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+        n_critics: int = 2,
+        share_features_extractor: bool = False,
+    ):
+        super().__init__(
+            observation_space,
+            action_space,
+            features_extractor_class,
+            features_extractor_kwargs,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+            normalize_images=normalize_images,
+        )
+        if net_arch is None:
+            net_arch = [] if features_extractor_class == NatureCNN else [256, 256]
+        actor_arch, critic_arch = get_actor_critic_arch(net_arch)
+        self.net_arch = net_arch
+        self.activation_fn = activation_fn
+        self.share_features_extractor = share_features_extractor
+        self.n_critics = n_critics
+        common = {
+            "observation_space": self.observation_space,
+            "action_space": self.action_space,
+            "activation_fn": activation_fn,
+            "normalize_images": normalize_images,
+        }
+        self.actor_kwargs = {**common, "net_arch": actor_arch}
+        self.critic_kwargs = {
+            **common,
+            "net_arch": critic_arch,
+            "n_critics": n_critics,
+            "share_features_extractor": share_features_extractor,
+        }
+        self._build(lr_schedule)
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        self.actor = self.make_actor()
+        self.actor.optimizer = self.optimizer_class(
+            self.actor.parameters(),
+            lr=lr_schedule(1),  # type: ignore[call-arg]
+            **self.optimizer_kwargs,
+        )
+        if self.share_features_extractor:
+            self.critic = self.make_critic(features_extractor=self.actor.features_extractor)
+            critic_parameters = [p for name, p in self.critic.named_parameters() if "features_extractor" not in name]
+        else:
+            self.critic = self.make_critic()
+            critic_parameters = list(self.critic.parameters())
+        # The target never shares the features extractor: it is a full copy, updated by Polyak averaging.
+        self.critic_target = self.make_critic()
+        self.critic_target.load_state_dict(self.critic.state_dict())
+        self.critic_target.set_training_mode(False)
+        self.critic.optimizer = self.optimizer_class(
+            critic_parameters,
+            lr=lr_schedule(1),  # type: ignore[call-arg]
+            **self.optimizer_kwargs,
+        )
+
+    def make_actor(self, features_extractor: BaseFeaturesExtractor | None = None) -> DiscreteActor:
+        actor_kwargs = self._update_features_extractor(self.actor_kwargs, features_extractor)
+        return DiscreteActor(**actor_kwargs).to(self.device)
+
+    def make_critic(self, features_extractor: BaseFeaturesExtractor | None = None) -> DiscreteCritic:
+        critic_kwargs = self._update_features_extractor(self.critic_kwargs, features_extractor)
+        return DiscreteCritic(**critic_kwargs).to(self.device)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            dict(
+                net_arch=self.net_arch,
+                activation_fn=self.activation_fn,
+                n_critics=self.n_critics,
+                share_features_extractor=self.share_features_extractor,
+                lr_schedule=self._dummy_schedule,
+                optimizer_class=self.optimizer_class,
+                optimizer_kwargs=self.optimizer_kwargs,
+                features_extractor_class=self.features_extractor_class,
+                features_extractor_kwargs=self.features_extractor_kwargs,
+            )
+        )
+        return data
+
+    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        return self._predict(obs, deterministic=deterministic)
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        """Greedy (argmax) action when ``deterministic``, else a sample from ``pi``."""
+        return self.actor(observation, deterministic)
+
+    def set_training_mode(self, mode: bool) -> None:
+        self.actor.set_training_mode(mode)
+        self.critic.set_training_mode(mode)
+        self.training = mode
+
+
+MlpPolicy = SACDPolicy
+
+
+class CnnPolicy(SACDPolicy):
+    """:class:`SACDPolicy` with a ``NatureCNN`` features extractor, for image observations."""
+
+    def __init__(self, *args: Any, features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN, **kwargs: Any):
+        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+
+
+class MultiInputPolicy(SACDPolicy):
+    """:class:`SACDPolicy` with a ``CombinedExtractor``, for ``Dict`` observations."""
+
+    def __init__(
+        self,
+        *args: Any,
+        features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
+        **kwargs: Any,
+    ):
+        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+
+
+__all__ = ["CnnPolicy", "DiscreteActor", "DiscreteCritic", "MlpPolicy", "MultiInputPolicy", "SACDPolicy"]

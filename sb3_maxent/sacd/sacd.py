@@ -1,0 +1,266 @@
+"""Soft Actor-Critic for discrete action spaces (SACD)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+
+from sb3_maxent.common.losses import (
+    categorical_entropy,
+    critic_loss,
+    discrete_actor_loss,
+    discrete_soft_target,
+)
+from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm, check_discrete_action_space
+from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
+from sb3_maxent.sacd.policies import (
+    CnnPolicy,
+    DiscreteActor,
+    DiscreteCritic,
+    MlpPolicy,
+    MultiInputPolicy,
+    SACDPolicy,
+)
+
+SelfSACD = TypeVar("SelfSACD", bound="SACD")
+
+#: Default ``target_entropy_ratio``: see docs/modules/sacd.md, "Target entropy", for the runs behind it.
+DEFAULT_TARGET_ENTROPY_RATIO = 0.5
+
+
+def discrete_target_entropy(n_actions: int, ratio: float | str | AnnealedValue) -> AnnealedValue:
+    """Target entropy of a categorical policy as a fraction of the largest entropy, ``ratio * log|A|``.
+
+    Christodoulou (2019) uses ``0.98 * log|A|``, which asks for an almost uniform policy; ``ratio`` may be
+    annealed with the package's schedule grammar (``"lin_0.9_0.3"``) and the result then follows it.
+
+    :param n_actions: number of actions ``|A|``
+    :param ratio: fraction of ``log|A|``, in [0, 1]
+    :return: the target entropy schedule
+    """
+    schedule = parse_annealed(ratio, "target_entropy_ratio")
+    if not (min(schedule.start, schedule.end) >= 0.0 and max(schedule.start, schedule.end) <= 1.0):
+        raise ValueError(
+            f"target_entropy_ratio={ratio!r} must stay within [0, 1]: it is a fraction of log|A|, "
+            "the entropy of the uniform policy."
+        )
+    max_entropy = math.log(n_actions)
+    return AnnealedValue(
+        schedule.start * max_entropy,
+        schedule.end * max_entropy,
+        fraction=schedule.fraction,
+        kind=schedule.kind,
+    )
+
+
+class SACD(MaxEntOffPolicyAlgorithm):
+    """Soft Actor-Critic for discrete actions (Christodoulou 2019, https://arxiv.org/abs/1910.07207).
+
+    The critics output one Q-value per action and the actor a categorical policy, so the soft value and
+    the policy loss are exact sums over actions instead of samples (the maths is in
+    :mod:`sb3_maxent.common.losses`). Differences from the paper:
+
+    - the target critics are Polyak-averaged every gradient step by default (``tau=0.005``) as in SB3's
+      SAC; the paper's hard update every 8000 steps is ``tau=1.0, target_update_interval=8000``,
+    - the temperature is learned in log space (SB3's convention) and the default target entropy is
+      ``0.5 * log|A|`` rather than ``0.98 * log|A|``, with which alpha grows without bound on CartPole
+      (measured: see the docs page),
+    - timeouts are treated as truncations (bootstrapped), not terminations.
+
+    :param policy: the policy model to use (``MlpPolicy``, ``CnnPolicy``, ``MultiInputPolicy``)
+    :param env: the environment to learn from (if registered in Gymnasium, can be str)
+    :param learning_rate: learning rate for Adam, the same for actor, critics and temperature;
+        it can be a function of the progress remaining (from 1 to 0)
+    :param buffer_size: size of the replay buffer
+    :param learning_starts: how many steps to collect with uniformly random actions before learning starts
+    :param batch_size: minibatch size for each gradient update
+    :param tau: soft update coefficient of the target critics ("Polyak update", between 0 and 1)
+    :param gamma: discount factor
+    :param train_freq: update the model every ``train_freq`` steps, or a tuple such as ``(2, "episode")``
+    :param gradient_steps: gradient steps after each rollout; ``-1`` does as many as environment steps
+    :param replay_buffer_class: replay buffer class (``None`` picks SB3's ``ReplayBuffer`` or
+        ``DictReplayBuffer``)
+    :param replay_buffer_kwargs: keyword arguments for the replay buffer
+    :param optimize_memory_usage: memory-efficient replay buffer variant (SB3 issue #37)
+    :param n_steps: n-step returns through SB3's ``NStepReplayBuffer`` when ``replay_buffer_class`` is None
+    :param ent_coef: temperature alpha: a float, ``"auto"``, ``"auto_<init>"``, or an annealing string
+        ``"lin_<start>_<end>[_<fraction>]"`` / ``"exp_<start>_<end>[_<fraction>]"``
+    :param target_update_interval: update the target critics every this many gradient steps
+    :param target_entropy: target entropy of the automatic temperature: ``"auto"``
+        (``target_entropy_ratio * log|A|``), a float, or an annealing string
+    :param target_entropy_ratio: fraction of ``log|A|`` used when ``target_entropy="auto"``; a float in
+        [0, 1] or an annealing string such as ``"lin_0.9_0.3"``
+    :param stats_window_size: window size for the rollout logging, in episodes
+    :param tensorboard_log: the log location for TensorBoard (if None, no logging)
+    :param policy_kwargs: additional arguments for the policy on creation (``net_arch``, ``n_critics``, ...)
+    :param verbose: 0 no output, 1 info messages, 2 debug messages
+    :param seed: seed for the pseudo random generators
+    :param device: device on which the code should run (``"auto"`` picks a GPU when there is one)
+    :param _init_setup_model: whether to build the networks when the instance is created
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    policy: SACDPolicy
+    actor: DiscreteActor
+    critic: DiscreteCritic
+    critic_target: DiscreteCritic
+
+    def __init__(
+        self,
+        policy: str | type[SACDPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 3e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        ent_coef: str | float = "auto",
+        target_update_interval: int = 1,
+        target_entropy: str | float = "auto",
+        target_entropy_ratio: float | str = DEFAULT_TARGET_ENTROPY_RATIO,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ):
+        parse_annealed(target_entropy_ratio, "target_entropy_ratio")
+        super().__init__(
+            policy=policy,
+            env=env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            ent_coef=ent_coef,
+            target_entropy=target_entropy,
+            target_update_interval=target_update_interval,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            support_multi_env=True,
+            sde_support=False,
+            supported_action_spaces=None,  # checked in _check_spaces, with a message saying what to use
+        )
+        self.target_entropy_ratio = target_entropy_ratio
+        if _init_setup_model:
+            self._setup_model()
+
+    def _check_spaces(self) -> None:
+        check_discrete_action_space(self.action_space, "SACD", "sb3_maxent.MaxEntSAC or stable_baselines3.SAC")
+
+    def _default_target_entropy(self) -> AnnealedValue:
+        assert isinstance(self.action_space, spaces.Discrete)
+        return discrete_target_entropy(int(self.action_space.n), self.target_entropy_ratio)
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self._optimizers())
+        progress_remaining = self._current_progress_remaining
+
+        actor_losses, critic_losses = [], []
+        ent_coefs, entropies, ent_coef_losses = [], [], []
+
+        for _ in range(gradient_steps):
+            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            # n-step buffers give gamma**k per sample (k < n at episode ends)
+            discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
+            # alpha of this step; a learned alpha is updated at the end of the step
+            ent_coef = self.temperature.value(progress_remaining)
+            ent_coefs.append(ent_coef.item())
+
+            # Critic: soft Bellman target with the exact expectation over next actions
+            with th.no_grad():
+                next_probs, next_log_probs = self.actor.action_probs(replay_data.next_observations)
+                next_q_values = self.critic_target(replay_data.next_observations)  # (B, N, A)
+                target_q_values = discrete_soft_target(
+                    replay_data.rewards,
+                    replay_data.dones,
+                    discounts,
+                    next_probs,
+                    next_log_probs,
+                    next_q_values,
+                    ent_coef,
+                )
+            q_values = self.critic(replay_data.observations)  # (B, N, A)
+            actions = replay_data.actions.long().view(-1, 1, 1).expand(-1, q_values.shape[1], 1)
+            current_q_values = q_values.gather(dim=2, index=actions).squeeze(-1)  # (B, N)
+            loss_critic, _ = critic_loss(current_q_values, target_q_values)
+            critic_losses.append(loss_critic.item())
+            self.critic.optimizer.zero_grad()
+            loss_critic.backward()
+            self.critic.optimizer.step()
+
+            # Actor: exact expectation over actions against the updated critics (held fixed)
+            probs, log_probs = self.actor.action_probs(replay_data.observations)
+            with th.no_grad():
+                q_values_pi = self.critic(replay_data.observations)
+            loss_actor = discrete_actor_loss(probs, log_probs, q_values_pi, ent_coef)
+            actor_losses.append(loss_actor.item())
+            self.actor.optimizer.zero_grad()
+            loss_actor.backward()
+            self.actor.optimizer.step()
+
+            # Temperature: the entropy of the batch's policy (before this actor step) against the target
+            entropy = categorical_entropy(probs.detach(), log_probs.detach())
+            entropies.append(entropy.mean().item())
+            loss_ent_coef = self.temperature.update(entropy, progress_remaining)
+            if loss_ent_coef is not None:
+                ent_coef_losses.append(loss_ent_coef)
+
+            self._n_updates += 1
+            self._update_target_networks()
+
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
+        self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
+        self._record_temperature(ent_coefs, entropies, ent_coef_losses)
+
+    def learn(
+        self: SelfSACD,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "SACD",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfSACD:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )

@@ -1,0 +1,1 @@
+"""Zoo-style hyperparameter files and commands."""

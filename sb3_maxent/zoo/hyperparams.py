@@ -1,0 +1,83 @@
+"""Read ``zoo_configs/<algo>.yml`` files as data: no string is ever evaluated as code.
+
+rl_zoo3 writes ``policy_kwargs: "dict(net_arch=[64, 64])"`` and evaluates it. Here such a string is
+read by :func:`parse_literal`, which accepts Python literals and ``dict(...)`` calls whose arguments
+are literals, and refuses everything else; a YAML mapping (``policy_kwargs: {net_arch: [64, 64]}``)
+works too.
+"""
+
+from __future__ import annotations
+
+import ast
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+def _config_dir() -> Path:
+    """``zoo_configs/`` of a source checkout (editable install), else the copy installed as data files."""
+    checkout = Path(__file__).resolve().parents[2] / "zoo_configs"
+    return checkout if checkout.is_dir() else Path(sys.prefix) / "share" / "sb3_maxent" / "zoo_configs"
+
+
+CONFIG_DIR = _config_dir()
+
+
+class ConfigError(ValueError):
+    """A hyperparameter file or value that cannot be used, with the reason."""
+
+
+def _literal(node: ast.AST, text: str) -> Any:
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
+        return {kw.arg: _literal(kw.value, text) for kw in node.keywords if kw.arg is not None}
+    if isinstance(node, ast.Dict):
+        return {_literal(k, text): _literal(v, text) for k, v in zip(node.keys, node.values, strict=True) if k}
+    if isinstance(node, (ast.List, ast.Tuple)):
+        items = [_literal(e, text) for e in node.elts]
+        return items if isinstance(node, ast.List) else tuple(items)
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+        return -_literal(node.operand, text)
+    if isinstance(node, ast.Constant):
+        return node.value
+    raise ConfigError(
+        f"{text!r} is not allowed: only literals (numbers, strings, lists, tuples) and dict(...) are read "
+        "from configs; nothing is evaluated as code."
+    )
+
+
+def parse_literal(text: str) -> Any:
+    """Read a string such as ``"dict(net_arch=[64, 64])"`` as data, refusing any other code."""
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as error:
+        raise ConfigError(f"{text!r} is not a literal: {error.msg}") from None
+    return _literal(tree.body, text)
+
+
+def load_hyperparams(algo: str, env_id: str, conf_file: str | Path | None = None) -> dict[str, Any]:
+    """Hyperparameters for ``env_id`` from ``zoo_configs/<algo>.yml`` (or ``conf_file``).
+
+    The env's key is used when present, else ``default``. ``policy_kwargs`` written as a string is read
+    with :func:`parse_literal`.
+
+    :return: the hyperparameters, including ``n_timesteps`` and ``policy`` when the file sets them
+    """
+    path = Path(conf_file) if conf_file is not None else CONFIG_DIR / f"{algo}.yml"
+    if not path.is_file():
+        raise ConfigError(f"no hyperparameter file {path}: pass --conf-file or create zoo_configs/{algo}.yml")
+    with open(path) as file:
+        configs = yaml.safe_load(file) or {}
+    if env_id in configs:
+        hyperparams = dict(configs[env_id])
+    elif "default" in configs:
+        hyperparams = dict(configs["default"])
+    else:
+        raise ConfigError(f"{path} has no entry for {env_id!r} and no 'default' entry")
+    if isinstance(hyperparams.get("policy_kwargs"), str):
+        hyperparams["policy_kwargs"] = parse_literal(hyperparams["policy_kwargs"])
+    for key in ("n_timesteps", "buffer_size", "learning_starts", "batch_size", "gradient_steps"):
+        if isinstance(hyperparams.get(key), float) and hyperparams[key].is_integer():
+            hyperparams[key] = int(hyperparams[key])
+    return hyperparams

@@ -1,0 +1,34 @@
+"""Learning checks: the agent reaches a return threshold on a small task (slow, minutes each)."""
+
+import gymnasium as gym
+import pytest
+from stable_baselines3.common.callbacks import EvalCallback, StopTrainingOnRewardThreshold
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.monitor import Monitor
+
+from sb3_maxent import SACD
+from sb3_maxent.zoo.hyperparams import load_hyperparams
+
+
+@pytest.mark.slow
+def test_sacd_solves_cartpole():
+    """From zoo_configs/sacd.yml: mean return >= 475 over 10 deterministic episodes within 50k steps.
+
+    Evaluated every 2.5k steps; training stops at the first evaluation that passes (seed 0 passed at
+    about 25k steps when the test was written).
+    """
+    hyperparams = load_hyperparams("sacd", "CartPole-v1")
+    budget = hyperparams.pop("n_timesteps")
+    assert budget == 50_000
+    model = SACD(hyperparams.pop("policy"), "CartPole-v1", seed=0, **hyperparams)
+    eval_env = Monitor(gym.make("CartPole-v1"))
+    stop = StopTrainingOnRewardThreshold(reward_threshold=475, verbose=0)
+    callback = EvalCallback(eval_env, callback_on_new_best=stop, n_eval_episodes=10, eval_freq=2_500, verbose=0)
+    model.learn(budget, callback=callback)
+    assert callback.best_mean_reward >= 475, (
+        f"best mean return {callback.best_mean_reward} after {model.num_timesteps} steps"
+    )
+    # the model that stopped training is the one that passed: check it again on fresh episodes
+    eval_env.reset(seed=123)
+    mean_return, _ = evaluate_policy(model, eval_env, n_eval_episodes=10, deterministic=True)
+    assert mean_return >= 400

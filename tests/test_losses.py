@@ -1,0 +1,110 @@
+"""Each loss against a case computed by hand with small tensors."""
+
+import math
+
+import pytest
+import torch as th
+import torch.nn.functional as F
+
+from sb3_maxent.common.losses import (
+    categorical_entropy,
+    critic_loss,
+    discrete_actor_loss,
+    discrete_soft_target,
+)
+
+
+def test_categorical_entropy_uniform_one_hot_and_zero_probability():
+    log_probs = th.log_softmax(th.tensor([[0.0, 0.0, 0.0, 0.0], [0.0, -1e4, -1e4, -1e4]]), dim=-1)
+    entropy = categorical_entropy(log_probs.exp(), log_probs)
+    assert entropy[0].item() == pytest.approx(math.log(4))
+    assert entropy[1].item() == pytest.approx(0.0, abs=1e-6)
+    assert th.isfinite(entropy).all()
+
+
+def test_discrete_soft_target_by_hand():
+    # One transition, 2 actions, 2 target critics, alpha = 0.5, gamma = 0.9.
+    # pi(.|s') = (0.25, 0.75); min over critics: (min(1, 2), min(4, 3)) = (1, 3)
+    # V(s') = 0.25 (1 - 0.5 log 0.25) + 0.75 (3 - 0.5 log 0.75)
+    probs = th.tensor([[0.25, 0.75]])
+    q_target = th.tensor([[[1.0, 4.0], [2.0, 3.0]]])  # (B=1, N=2, A=2)
+    v_next = 0.25 * (1 - 0.5 * math.log(0.25)) + 0.75 * (3 - 0.5 * math.log(0.75))
+    for done, expected in [(0.0, 1.0 + 0.9 * v_next), (1.0, 1.0)]:
+        target = discrete_soft_target(
+            rewards=th.tensor([[1.0]]),
+            dones=th.tensor([[done]]),
+            discounts=0.9,
+            next_probs=probs,
+            next_log_probs=probs.log(),
+            next_q_values_target=q_target,
+            ent_coef=th.tensor([0.5]),
+        )
+        assert target.shape == (1, 1)
+        assert target.item() == pytest.approx(expected)
+
+
+def test_discrete_soft_target_per_sample_discounts():
+    probs = th.tensor([[1.0, 0.0], [1.0, 0.0]])
+    log_probs = th.log_softmax(th.tensor([[0.0, -1e4], [0.0, -1e4]]), dim=-1)
+    q = th.tensor([[[2.0, 0.0]], [[2.0, 0.0]]])  # one critic
+    target = discrete_soft_target(th.zeros(2, 1), th.zeros(2, 1), th.tensor([[0.5], [0.25]]), probs, log_probs, q, 1.0)
+    assert target.flatten().tolist() == pytest.approx([1.0, 0.5])
+
+
+def test_discrete_soft_target_shape_errors():
+    with pytest.raises(ValueError, match="next_q_values_target"):
+        discrete_soft_target(
+            th.zeros(1, 1), th.zeros(1, 1), 0.9, th.ones(1, 2) / 2, th.zeros(1, 2), th.zeros(1, 3), 0.1
+        )
+    with pytest.raises(ValueError, match="rewards"):
+        discrete_soft_target(
+            th.zeros(1), th.zeros(1, 1), 0.9, th.ones(1, 2) / 2, th.zeros(1, 2), th.zeros(1, 2, 2), 0.1
+        )
+
+
+def test_critic_loss_by_hand():
+    # two samples, two critics; y = (1, 2); Q1 = (2, 2), Q2 = (1, 4)
+    # critic 1: mean((1)^2, 0^2) = 0.5 ; critic 2: mean(0^2, 2^2) = 2 ; loss = 0.5 * 2.5 = 1.25
+    current = th.tensor([[2.0, 1.0], [2.0, 4.0]], requires_grad=True)
+    target = th.tensor([[1.0], [2.0]])
+    loss, td = critic_loss(current, target)
+    assert loss.item() == pytest.approx(1.25)
+    assert td.tolist() == [[1.0, 0.0], [0.0, 2.0]]
+    # equal to SB3 SAC's 0.5 * sum_i mse(q_i, y)
+    sb3 = 0.5 * sum(F.mse_loss(current[:, i : i + 1], target) for i in range(2))
+    assert loss.item() == pytest.approx(sb3.item())
+    # importance weights (0.5, 1): critic 1 mean(0.5, 0) = 0.25; critic 2 mean(0, 4) = 2 -> 1.125
+    weighted, _ = critic_loss(current, target, weights=th.tensor([[0.5], [1.0]]))
+    assert weighted.item() == pytest.approx(1.125)
+    loss.backward()
+    assert current.grad is not None
+
+
+def test_critic_loss_shape_errors():
+    with pytest.raises(ValueError):
+        critic_loss(th.zeros(3, 2), th.zeros(3))
+    with pytest.raises(ValueError, match="weights"):
+        critic_loss(th.zeros(3, 2), th.zeros(3, 1), weights=th.ones(3))
+
+
+def test_discrete_actor_loss_by_hand():
+    # pi = (0.5, 0.5), alpha = 0.1, min_i Q = (min(1, 3), min(2, 0)) = (1, 0)
+    # loss = 0.5 (0.1 log 0.5 - 1) + 0.5 (0.1 log 0.5 - 0) = 0.1 log 0.5 - 0.5
+    logits = th.zeros(1, 2, requires_grad=True)
+    log_probs = th.log_softmax(logits, dim=-1)
+    q = th.tensor([[[1.0, 2.0], [3.0, 0.0]]], requires_grad=True)
+    loss = discrete_actor_loss(log_probs.exp(), log_probs, q, 0.1)
+    assert loss.item() == pytest.approx(0.1 * math.log(0.5) - 0.5)
+    loss.backward()
+    assert q.grad is None  # critics are held fixed
+    # the gradient step moves probability towards the action with the higher value (action 0)
+    assert logits.grad[0, 0] < 0 < logits.grad[0, 1]
+
+
+def test_discrete_actor_loss_sums_over_actions():
+    # With 4 actions and uniform pi, alpha = 0, Q = (4, 0, 0, 0): sum gives 1, a mean would give 0.25
+    log_probs = th.log_softmax(th.zeros(1, 4), dim=-1)
+    loss = discrete_actor_loss(log_probs.exp(), log_probs, th.tensor([[[4.0, 0.0, 0.0, 0.0]]]), 0.0)
+    assert loss.item() == pytest.approx(-1.0)
+    with pytest.raises(ValueError):
+        discrete_actor_loss(log_probs.exp(), log_probs, th.zeros(1, 4), 0.0)

@@ -1,0 +1,203 @@
+"""Short runs of every model with each policy type, temperature mode and loop option (SB3's test_run.py)."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.envs import FakeImageEnv, SimpleMultiObsEnv
+
+from sb3_maxent import SACD
+
+# Later algorithms of the package with a discrete action space join this list.
+MODEL_LIST = [SACD]
+SMALL = dict(buffer_size=250, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+@pytest.mark.parametrize(
+    "ent_coef, low, high",
+    [
+        (0.1, 0.1, 0.1),
+        ("0.05", 0.05, 0.05),
+        ("auto", 0.5, 1.5),
+        ("auto_0.1", 0.05, 0.15),
+        ("lin_0.5_0.005", 0.005, 0.5),
+        ("exp_0.5_0.005_0.5", 0.005, 0.5),
+    ],
+)
+def test_temperature_modes(model_class, ent_coef, low, high):
+    model = model_class("MlpPolicy", "CartPole-v1", ent_coef=ent_coef, seed=0, **SMALL)
+    model.learn(200)
+    # train() runs last in each iteration of learn(), so its values are still in the logger
+    values = model.logger.name_to_value
+    assert low - 1e-6 <= values["train/ent_coef"] <= high + 1e-6
+    assert {"train/entropy", "train/target_entropy", "train/actor_loss", "train/critic_loss"} <= set(values)
+    assert ("train/ent_coef_loss" in values) == str(ent_coef).startswith("auto")
+    assert 0.0 <= values["train/entropy"] <= math.log(2) + 1e-6
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_annealed_alpha_reaches_end_value(model_class):
+    model = model_class("MlpPolicy", "CartPole-v1", ent_coef="lin_0.5_0.1_0.5", seed=0, **SMALL)
+    model.learn(400)
+    assert model.temperature.value(model._current_progress_remaining).item() == pytest.approx(0.1)
+    assert model.logger.name_to_value["train/ent_coef"] == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_annealed_target_entropy(model_class):
+    model = model_class("MlpPolicy", "CartPole-v1", target_entropy_ratio="lin_0.9_0.1", seed=0, **SMALL)
+    assert model.temperature.target_entropy(1.0) == pytest.approx(0.9 * math.log(2))
+    model.learn(200)
+    assert model.logger.name_to_value["train/target_entropy"] == pytest.approx(0.1 * math.log(2), rel=0.05)
+    explicit = model_class("MlpPolicy", "CartPole-v1", target_entropy="exp_0.6_0.06", seed=0, **SMALL)
+    assert explicit.temperature.target_entropy(0.5) == pytest.approx(math.sqrt(0.6 * 0.06))
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+@pytest.mark.parametrize(
+    "policy, env_fn, policy_kwargs",
+    [
+        ("MlpPolicy", lambda: gym.make("CartPole-v1"), dict(net_arch=[16])),
+        (
+            "CnnPolicy",
+            lambda: FakeImageEnv(screen_height=40, screen_width=40, n_channels=1, discrete=True),
+            dict(net_arch=[16], features_extractor_kwargs=dict(features_dim=32)),
+        ),
+        (
+            "MultiInputPolicy",
+            lambda: SimpleMultiObsEnv(random_start=True, discrete_actions=True),
+            dict(net_arch=[16], features_extractor_kwargs=dict(cnn_output_dim=16)),
+        ),
+    ],
+)
+def test_policies(model_class, policy, env_fn, policy_kwargs):
+    model = model_class(policy, env_fn(), **dict(SMALL, policy_kwargs=policy_kwargs))
+    model.learn(120)
+    obs, _ = env_fn().reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    assert model.action_space.contains(int(action))
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+@pytest.mark.parametrize("n_critics", [1, 3])
+@pytest.mark.parametrize("share_features_extractor", [False, True])
+def test_critics(model_class, n_critics, share_features_extractor):
+    policy_kwargs = dict(net_arch=[16], n_critics=n_critics, share_features_extractor=share_features_extractor)
+    model = model_class("MlpPolicy", "CartPole-v1", **dict(SMALL, policy_kwargs=policy_kwargs))
+    model.learn(100)
+    assert model.critic(model.policy.obs_to_tensor(np.zeros(4, dtype=np.float32))[0]).shape == (
+        1,
+        n_critics,
+        2,
+    )
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_hard_target_update_every_n_gradient_steps(model_class):
+    model = model_class("MlpPolicy", "CartPole-v1", tau=1.0, target_update_interval=10, **SMALL)
+    model.learn(59)  # 9 gradient steps after learning_starts=50: no copy yet
+    critic, target = model.critic.state_dict(), model.critic_target.state_dict()
+    assert any(not (critic[k] == target[k]).all() for k in critic)
+    model.learn(1, reset_num_timesteps=False)  # the 10th gradient step copies the critics
+    critic, target = model.critic.state_dict(), model.critic_target.state_dict()
+    assert all((critic[k] == target[k]).all() for k in critic)
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+@pytest.mark.parametrize(
+    "options",
+    [
+        dict(train_freq=(1, "episode"), gradient_steps=-1),
+        dict(train_freq=4, gradient_steps=2),
+        dict(n_steps=3),
+        dict(optimize_memory_usage=True, replay_buffer_kwargs=dict(handle_timeout_termination=False)),
+    ],
+)
+def test_loop_options(model_class, options):
+    model = model_class("MlpPolicy", "CartPole-v1", **dict(SMALL, **options))
+    model.learn(200)
+    assert model._n_updates > 0
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_vectorized_envs(model_class):
+    env = make_vec_env("CartPole-v1", n_envs=4, seed=0)
+    model = model_class("MlpPolicy", env, **SMALL)
+    model.learn(200)
+    assert model.num_timesteps >= 200
+    assert model.replay_buffer.size() * 4 >= 200
+    actions, _ = model.predict(env.reset(), deterministic=True)
+    assert actions.shape == (4,)
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_timeouts_are_truncations(model_class):
+    # a 5-step time limit, no termination: stored dones stay 1 but sampled dones (termination only) are 0
+    env = gym.wrappers.TimeLimit(gym.make("CartPole-v1").unwrapped, max_episode_steps=5)
+    model = model_class("MlpPolicy", env, **dict(SMALL, learning_starts=1000))
+    model.learn(60)
+    buffer = model.replay_buffer
+    truncated = (buffer.timeouts[: buffer.pos] == 1).flatten()
+    assert truncated.any()
+    assert (buffer.dones[: buffer.pos].flatten()[truncated] == 1).all()
+    assert (buffer.sample(64).dones.flatten() <= 1).all()
+    sampled = buffer._get_samples(np.flatnonzero(truncated))
+    assert (sampled.dones == 0).all()
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+@pytest.mark.parametrize(
+    "action_space, message",
+    [
+        (spaces.Box(-1, 1, (2,)), "MaxEntSAC"),
+        (spaces.MultiDiscrete([2, 3]), "MultiDiscrete"),
+        (spaces.MultiBinary(3), "Discrete action space"),
+    ],
+)
+def test_unsupported_action_spaces(model_class, action_space, message):
+    class Env(gym.Env):
+        observation_space = spaces.Box(-1, 1, (3,))
+
+        def __init__(self):
+            self.action_space = action_space
+
+        def reset(self, *, seed=None, options=None):
+            return np.zeros(3, dtype=np.float32), {}
+
+        def step(self, action):
+            return np.zeros(3, dtype=np.float32), 0.0, True, False, {}
+
+    with pytest.raises(ValueError, match=message):
+        model_class("MlpPolicy", Env())
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(ent_coef="auto_zero"), "auto_<initial value>"),
+        (dict(ent_coef="lin_0.5"), "lin_<start>_<end>"),
+        (dict(ent_coef=-1.0), "negative"),
+        (dict(target_entropy="high"), "target_entropy"),
+        (dict(target_entropy_ratio=1.5), r"\[0, 1\]"),
+        (dict(target_update_interval=0), "target_update_interval"),
+    ],
+)
+def test_bad_arguments(model_class, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        model_class("MlpPolicy", "CartPole-v1", **kwargs)
+
+
+@pytest.mark.parametrize("model_class", MODEL_LIST)
+def test_callbacks_progress_bar_and_tensorboard(model_class, tmp_path):
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    model = model_class("MlpPolicy", "CartPole-v1", tensorboard_log=str(tmp_path), **SMALL)
+    model.learn(120, callback=CheckpointCallback(60, str(tmp_path / "ckpt")), progress_bar=True)
+    assert len(list((tmp_path / "ckpt").glob("*.zip"))) == 2
+    events = list(tmp_path.glob(f"{model_class.__name__}_1/events.out.tfevents.*"))
+    assert events and events[0].stat().st_size > 0

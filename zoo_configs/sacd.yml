@@ -1,0 +1,40 @@
+# Discrete SAC (sb3_maxent.SACD). One key per env id, plus default.
+# Values marked "measured" were run by the project (benchmarks/sacd_vs_dqn.py); the rest are
+# starting points, not tuned.
+
+default: &sacd_defaults
+  n_timesteps: !!float 1e5
+  policy: MlpPolicy
+  learning_rate: !!float 1e-3
+  buffer_size: 100000
+  batch_size: 64
+  learning_starts: 1000
+  gamma: 0.99
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: auto
+  policy_kwargs: {net_arch: [64, 64]}
+
+# measured: solves (>= 475, 10 deterministic episodes) in 24k-28k steps, seed 0
+CartPole-v1:
+  <<: *sacd_defaults
+  n_timesteps: !!float 5e4
+
+Acrobot-v1:
+  <<: *sacd_defaults
+  n_timesteps: !!float 1e5
+  buffer_size: 50000
+
+LunarLander-v3:
+  <<: *sacd_defaults
+  n_timesteps: !!float 2e5
+  learning_rate: !!float 5e-4
+  learning_starts: 5000
+  policy_kwargs: {net_arch: [128, 128]}
+
+MountainCar-v0:
+  <<: *sacd_defaults
+  n_timesteps: !!float 1.2e5
+  gamma: 0.98
+  buffer_size: 10000
