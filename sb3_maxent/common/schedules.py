@@ -97,8 +97,3 @@ def parse_annealed(spec: float | int | str | AnnealedValue, name: str = "value")
         return AnnealedValue(*numbers, kind=parts[0])  # type: ignore[misc]
     except ValueError as error:
         raise ValueError(f"{name}={spec!r}: {error}") from None
-
-
-def is_annealing_string(spec: object) -> bool:
-    """Whether ``spec`` is written in the ``lin_``/``exp_`` grammar."""
-    return isinstance(spec, str) and spec.strip().lower().startswith(("lin_", "exp_"))

@@ -99,18 +99,16 @@ class Temperature:
     @property
     def mode(self) -> str:
         """``"auto"``, ``"annealed"`` or ``"constant"``."""
-        if self.learned:
+        if self.schedule is None:
             return "auto"
-        assert self.schedule is not None
         return "constant" if self.schedule.is_constant else "annealed"
 
     def value(self, progress_remaining: float) -> th.Tensor:
         """Alpha to use in this gradient step, shape (1,), detached from any graph."""
-        if self.log_ent_coef is not None:
-            return th.exp(self.log_ent_coef.detach())
+        if self.schedule is None:  # learned
+            return th.exp(self.log_ent_coef.detach())  # type: ignore[union-attr]
         if self._constant is not None:
             return self._constant
-        assert self.schedule is not None
         return th.tensor([self.schedule(progress_remaining)], device=self.device)
 
     def target_entropy(self, progress_remaining: float) -> float:

@@ -7,7 +7,6 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
-from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
@@ -181,8 +180,8 @@ class SACD(MaxEntOffPolicyAlgorithm):
         check_discrete_action_space(self.action_space, "SACD", "sb3_maxent.MaxEntSAC or stable_baselines3.SAC")
 
     def _default_target_entropy(self) -> AnnealedValue:
-        assert isinstance(self.action_space, spaces.Discrete)
-        return discrete_target_entropy(int(self.action_space.n), self.target_entropy_ratio)
+        # _check_spaces has made sure the action space is Discrete
+        return discrete_target_entropy(int(self.action_space.n), self.target_entropy_ratio)  # type: ignore[attr-defined]
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         self.policy.set_training_mode(True)

@@ -9,6 +9,7 @@ works too.
 from __future__ import annotations
 
 import ast
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,28 @@ CONFIG_DIR = _config_dir()
 
 class ConfigError(ValueError):
     """A hyperparameter file or value that cannot be used, with the reason."""
+
+
+class _ConfigLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, with YAML 1.2 floats (``1e-3`` is a float, not a string) and no duplicate keys."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise ConfigError(f"duplicate key {key!r} (line {key_node.start_mark.line + 1})")
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+_ConfigLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
 
 
 def _literal(node: ast.AST, text: str) -> Any:
@@ -68,7 +91,10 @@ def load_hyperparams(algo: str, env_id: str, conf_file: str | Path | None = None
     if not path.is_file():
         raise ConfigError(f"no hyperparameter file {path}: pass --conf-file or create zoo_configs/{algo}.yml")
     with open(path) as file:
-        configs = yaml.safe_load(file) or {}
+        try:
+            configs = yaml.load(file, Loader=_ConfigLoader) or {}  # noqa: S506 (a SafeLoader subclass)
+        except yaml.YAMLError as error:
+            raise ConfigError(f"{path} is not valid YAML: {error}") from None
     if env_id in configs:
         hyperparams = dict(configs[env_id])
     elif "default" in configs:

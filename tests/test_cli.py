@@ -1,0 +1,86 @@
+"""The sb3-maxent command and the data-only config reader."""
+
+import subprocess
+import sys
+
+import pytest
+
+from sb3_maxent import SACD
+from sb3_maxent.cli import main
+from sb3_maxent.zoo.hyperparams import ConfigError, load_hyperparams, parse_literal
+
+
+def test_parse_literal_reads_data():
+    assert parse_literal("dict(net_arch=[64, 64], n_critics=3)") == {"net_arch": [64, 64], "n_critics": 3}
+    assert parse_literal("{'a': (1, -2.5e-3)}") == {"a": (1, -0.0025)}
+    assert parse_literal("1e-3") == 0.001
+
+
+@pytest.mark.parametrize(
+    "code",
+    ["__import__('os').system('touch /tmp/pwned')", "dict(a=open('x'))", "nn.ReLU", "lambda: 1", "[x for x in ()]"],
+)
+def test_parse_literal_refuses_code(code):
+    with pytest.raises(ConfigError, match=r"not allowed|not a literal"):
+        parse_literal(code)
+
+
+def test_load_hyperparams(tmp_path):
+    hyperparams = load_hyperparams("sacd", "CartPole-v1")
+    assert hyperparams["n_timesteps"] == 50_000 and isinstance(hyperparams["n_timesteps"], int)
+    assert hyperparams["policy_kwargs"] == {"net_arch": [64, 64]}
+    assert load_hyperparams("sacd", "SomeOtherEnv-v0")["n_timesteps"] == 100_000  # the default entry
+    config = tmp_path / "conf.yml"
+    config.write_text('CartPole-v1:\n  policy_kwargs: "dict(net_arch=[8])"\n  learning_rate: 1e-3\n')
+    assert load_hyperparams("sacd", "CartPole-v1", conf_file=config) == {
+        "policy_kwargs": {"net_arch": [8]},
+        "learning_rate": 0.001,
+    }
+    with pytest.raises(ConfigError, match="no entry"):
+        load_hyperparams("sacd", "Acrobot-v1", conf_file=config)
+    with pytest.raises(ConfigError, match="no hyperparameter file"):
+        load_hyperparams("nope", "CartPole-v1")
+    config.write_text("CartPole-v1:\n  batch_size: 32\n  batch_size: 64\n")
+    with pytest.raises(ConfigError, match="duplicate key 'batch_size'"):
+        load_hyperparams("sacd", "CartPole-v1", conf_file=config)
+    config.write_text("CartPole-v1:\n  policy_kwargs: \"dict(activation_fn=__import__('os'))\"\n")
+    with pytest.raises(ConfigError, match="not allowed"):
+        load_hyperparams("sacd", "CartPole-v1", conf_file=config)
+
+
+def test_train_saves_and_evaluates(tmp_path, capsys):
+    args = ["train", "--algo", "sacd", "--env", "CartPole-v1", "-n", "300", "-f", str(tmp_path), "--seed", "0"]
+    overrides = ["--hyperparams", "learning_starts:100", "ent_coef:lin_0.5_0.05", "policy_kwargs:dict(net_arch=[8])"]
+    assert main([*args, "--eval-episodes", "2", *overrides]) == 0
+    out = capsys.readouterr().out
+    assert "Evaluation over 2 deterministic episodes: mean return" in out
+    path = tmp_path / "sacd" / "CartPole-v1_1" / "CartPole-v1.zip"
+    model = SACD.load(path)
+    assert model.ent_coef == "lin_0.5_0.05" and model.num_timesteps == 300
+    assert model.policy.net_arch == [8]
+    assert main([*args, "--eval-episodes", "0", *overrides]) == 0  # a second run gets the next folder
+    assert (tmp_path / "sacd" / "CartPole-v1_2" / "CartPole-v1.zip").is_file()
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--algo", "nope", "--env", "CartPole-v1"], "unknown --algo"),
+        (["--algo", "sacd", "--env", "NoSuchEnv-v9"], "unknown --env"),
+        (["--algo", "sacd", "--env", "CartPole-v1", "--hyperparams", "ent_coef:sometimes"], "ent_coef"),
+        (["--algo", "sacd", "--env", "CartPole-v1", "--hyperparams", "learning_rate"], "key:value"),
+        (["--algo", "sacd", "--env", "CartPole-v1", "--hyperparams", "not_a_parameter:1"], "not_a_parameter"),
+        (["--algo", "sacd", "--env", "CartPole-v1", "--conf-file", "missing.yml"], "no hyperparameter file"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(extra, message, tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "sb3_maxent.cli", "train", "-f", str(tmp_path), *extra],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
