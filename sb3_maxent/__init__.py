@@ -1,7 +1,23 @@
 """Maximum-entropy reinforcement learning as drop-in Stable-Baselines3 classes."""
 
+from sb3_maxent.common.buffers import (
+    EREReplayBuffer,
+    PrioritizedEREReplayBuffer,
+    PrioritizedReplayBuffer,
+    ReplayProgressCallback,
+)
 from sb3_maxent.common.temperature import Temperature
+from sb3_maxent.maxent_sac import MaxEntSAC
 from sb3_maxent.sacd import SACD
 from sb3_maxent.version import __version__
 
-__all__ = ["SACD", "Temperature", "__version__"]
+__all__ = [
+    "SACD",
+    "EREReplayBuffer",
+    "MaxEntSAC",
+    "PrioritizedEREReplayBuffer",
+    "PrioritizedReplayBuffer",
+    "ReplayProgressCallback",
+    "Temperature",
+    "__version__",
+]

@@ -5,9 +5,10 @@ import pytest
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 
-from sb3_maxent import SACD
+from sb3_maxent import SACD, MaxEntSAC
 
-MODEL_LIST = [SACD]
+# (algorithm, a small env with an action space it supports); later algorithms join this list
+MODEL_LIST = [(SACD, "CartPole-v1"), (MaxEntSAC, "Pendulum-v1")]
 SMALL = dict(buffer_size=500, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 
 
@@ -15,10 +16,10 @@ def _params(model):
     return {k: v.clone() for k, v in model.policy.state_dict().items()}
 
 
-@pytest.mark.parametrize("model_class", MODEL_LIST)
+@pytest.mark.parametrize("model_class, env_id", MODEL_LIST)
 @pytest.mark.parametrize("ent_coef", ["auto_0.3", 0.2, "lin_0.5_0.05"])
-def test_save_load(model_class, ent_coef, tmp_path):
-    env = make_vec_env("CartPole-v1", n_envs=2, seed=0)
+def test_save_load(model_class, env_id, ent_coef, tmp_path):
+    env = make_vec_env(env_id, n_envs=2, seed=0)
     model = model_class("MlpPolicy", env, ent_coef=ent_coef, seed=0, **SMALL)
     model.learn(300)
     observations = np.stack([env.observation_space.sample() for _ in range(20)])
@@ -55,13 +56,13 @@ def test_save_load(model_class, ent_coef, tmp_path):
         assert loaded.temperature.value(1.0).item() != pytest.approx(alpha)
 
 
-@pytest.mark.parametrize("model_class", MODEL_LIST)
-def test_replay_buffer_round_trip(model_class, tmp_path):
-    model = model_class("MlpPolicy", "CartPole-v1", seed=0, **SMALL)
+@pytest.mark.parametrize("model_class, env_id", MODEL_LIST)
+def test_replay_buffer_round_trip(model_class, env_id, tmp_path):
+    model = model_class("MlpPolicy", env_id, seed=0, **SMALL)
     model.learn(300)
     model.save_replay_buffer(tmp_path / "buffer.pkl")
     buffer = model.replay_buffer
-    fresh = model_class("MlpPolicy", "CartPole-v1", seed=1, **SMALL)
+    fresh = model_class("MlpPolicy", env_id, seed=1, **SMALL)
     fresh.load_replay_buffer(tmp_path / "buffer.pkl")
     loaded = fresh.replay_buffer
     assert loaded.pos == buffer.pos and loaded.full == buffer.full
@@ -71,9 +72,9 @@ def test_replay_buffer_round_trip(model_class, tmp_path):
     assert fresh.replay_buffer.size() == min(buffer.size() + 100, 500)
 
 
-@pytest.mark.parametrize("model_class", MODEL_LIST)
-def test_policy_save_load_alone(model_class, tmp_path):
-    model = model_class("MlpPolicy", "CartPole-v1", seed=0, **SMALL)
+@pytest.mark.parametrize("model_class, env_id", MODEL_LIST)
+def test_policy_save_load_alone(model_class, env_id, tmp_path):
+    model = model_class("MlpPolicy", env_id, seed=0, **SMALL)
     model.learn(100)
     model.policy.save(tmp_path / "policy.pth")
     policy = type(model.policy).load(tmp_path / "policy.pth")
@@ -84,10 +85,10 @@ def test_policy_save_load_alone(model_class, tmp_path):
     )
 
 
-@pytest.mark.parametrize("model_class", MODEL_LIST)
-def test_same_seed_same_run(model_class):
+@pytest.mark.parametrize("model_class, env_id", MODEL_LIST)
+def test_same_seed_same_run(model_class, env_id):
     def run(seed):
-        model = model_class("MlpPolicy", "CartPole-v1", seed=seed, **SMALL)
+        model = model_class("MlpPolicy", env_id, seed=seed, **SMALL)
         model.learn(300)
         buffer = model.replay_buffer
         return buffer.actions[: buffer.pos].sum(), buffer.rewards[: buffer.pos].sum(), _params(model)
@@ -100,9 +101,8 @@ def test_same_seed_same_run(model_class):
     assert any(not th.equal(params_a[k], params_c[k]) for k in params_a)
 
 
-@pytest.mark.parametrize("model_class", MODEL_LIST)
-def test_deterministic_predict_is_argmax(model_class):
-    model = model_class("MlpPolicy", "CartPole-v1", seed=0, **SMALL)
+def test_sacd_deterministic_predict_is_argmax():
+    model = SACD("MlpPolicy", "CartPole-v1", seed=0, **SMALL)
     observations = np.stack([model.observation_space.sample() for _ in range(50)])
     obs_tensor, _ = model.policy.obs_to_tensor(observations)
     with th.no_grad():

@@ -114,3 +114,49 @@ def discrete_actor_loss(
         )
     min_q = q_values.detach().min(dim=1).values  # (B, A)
     return (probs * (ent_coef * log_probs - min_q)).sum(dim=-1).mean()
+
+
+def soft_target(
+    rewards: th.Tensor,
+    dones: th.Tensor,
+    discounts: th.Tensor | float,
+    next_q_values_target: th.Tensor,
+    next_log_prob: th.Tensor,
+    ent_coef: th.Tensor | float,
+) -> th.Tensor:
+    """Soft TD target with a sampled next action (Haarnoja 2018, arXiv 1801.01290, eqs. 3 and 5).
+
+    ``y = r + gamma (1 - d) [min_i Qbar_i(s', a') - alpha log pi(a'|s')]``, ``a' ~ pi(.|s')``, with the
+    minimum over target critics of clipped double Q-learning (Fujimoto 2018), as SB3's SAC.
+
+    :param rewards: (B, 1)
+    :param dones: (B, 1) termination flags
+    :param discounts: gamma, or (B, 1) per-sample discounts of n-step returns
+    :param next_q_values_target: (B, N) target critics at (s', a')
+    :param next_log_prob: (B, 1) log pi(a'|s')
+    :param ent_coef: alpha
+    :return: (B, 1)
+    """
+    batch_size = rewards.shape[0]
+    for name, tensor in (("rewards", rewards), ("dones", dones), ("next_log_prob", next_log_prob)):
+        _check_shape(name, tensor, (batch_size, 1))
+    if next_q_values_target.dim() != 2 or next_q_values_target.shape[0] != batch_size:
+        raise ValueError(f"next_q_values_target has shape {tuple(next_q_values_target.shape)}, expected (B, n_critics)")
+    min_next_q = next_q_values_target.min(dim=1, keepdim=True).values  # (B, 1)
+    return rewards + (1.0 - dones) * discounts * (min_next_q - ent_coef * next_log_prob)
+
+
+def actor_loss(log_prob: th.Tensor, q_values_pi: th.Tensor, ent_coef: th.Tensor | float) -> th.Tensor:
+    """Reparameterised policy loss of SAC (Haarnoja 2018, eq. 12, min over critics as SB3).
+
+    ``J_pi = mean_s [alpha log pi(a~|s) - min_i Q_i(s, a~)]``, ``a~ = f(eps; s)`` differentiable in the
+    policy's parameters; the critics' parameters receive no update from it (only their input does).
+
+    :param log_prob: (B, 1) log pi(a~|s)
+    :param q_values_pi: (B, N) critics at (s, a~)
+    :param ent_coef: alpha
+    :return: scalar loss
+    """
+    _check_shape("log_prob", log_prob, (q_values_pi.shape[0], 1))
+    min_q = q_values_pi.min(dim=1, keepdim=True).values  # (B, 1)
+    return (ent_coef * log_prob - min_q).mean()

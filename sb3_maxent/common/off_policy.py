@@ -7,9 +7,12 @@ from typing import Any
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.base_class import maybe_make_env
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 
+from sb3_maxent.common.buffers import PrioritizedReplayBufferSamples, ProgressAwareReplayBuffer
 from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
 from sb3_maxent.common.temperature import Temperature, check_ent_coef
 
@@ -18,7 +21,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
     """SB3's ``OffPolicyAlgorithm`` with the maximum-entropy pieces every algorithm here shares.
 
     A subclass passes ``ent_coef`` and ``target_entropy`` and implements :meth:`_default_target_entropy`
-    and :meth:`_check_spaces`; its policy has ``actor``, ``critic`` and ``critic_target``. It gets:
+    and :meth:`_check_action_space`; its policy has ``actor``, ``critic`` and ``critic_target``. It gets:
 
     - ``self.temperature`` (:class:`~sb3_maxent.common.temperature.Temperature`), saved and loaded with
       the model (``log_ent_coef`` and its optimizer),
@@ -40,6 +43,8 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
 
     def __init__(
         self,
+        policy: Any,
+        env: Any,
         *args: Any,
         ent_coef: float | str = "auto",
         target_entropy: float | str = "auto",
@@ -51,7 +56,21 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             parse_annealed(target_entropy, "target_entropy")
         if int(target_update_interval) < 1:
             raise ValueError(f"target_update_interval must be >= 1, got {target_update_interval}")
-        super().__init__(*args, **kwargs)
+        buffer_class = kwargs.get("replay_buffer_class")
+        uses_package_buffer = isinstance(buffer_class, type) and issubclass(buffer_class, ProgressAwareReplayBuffer)
+        if kwargs.get("n_steps", 1) > 1 and uses_package_buffer:
+            # SB3 only warns and then ignores n_steps with a custom buffer (SB3 issue #2274)
+            raise ValueError(
+                f"n_steps={kwargs['n_steps']} cannot be combined with {buffer_class.__name__}: n-step returns need "
+                "SB3's NStepReplayBuffer. Use n_steps=1 with this buffer, or drop replay_buffer_class."
+            )
+        # SB3 writes use_sde into policy_kwargs: copy it so that the caller's dict is left as it was
+        kwargs["policy_kwargs"] = dict(kwargs.get("policy_kwargs") or {})
+        if env is not None:
+            # Check before SB3 does: its checks are bare asserts that do not say what to use instead
+            env = maybe_make_env(env, kwargs.get("verbose", 0))
+            self._check_action_space(env.action_space)
+        super().__init__(policy, env, *args, **kwargs)
         self.ent_coef = ent_coef
         self.target_entropy = target_entropy
         self.target_update_interval = int(target_update_interval)
@@ -61,12 +80,12 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         """Target entropy used for ``target_entropy="auto"``: a documented function of the action space."""
         raise NotImplementedError
 
-    def _check_spaces(self) -> None:
-        """Raise a clear error for action or observation spaces the algorithm cannot handle."""
+    def _check_action_space(self, action_space: spaces.Space) -> None:
+        """Raise a clear error (a ``ValueError`` naming what to use instead) for unsupported action spaces."""
 
     # -- shared machinery -------------------------------------------------------------------------
     def _setup_model(self) -> None:
-        self._check_spaces()
+        self._check_action_space(self.action_space)  # again: load() builds the model without an env
         super()._setup_model()
         self._create_aliases()
         self._batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
@@ -86,6 +105,18 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             learning_rate=self.lr_schedule(1),
             device=self.device,
         )
+
+    def _sample_replay(self, batch_size: int) -> ReplayBufferSamples | PrioritizedReplayBufferSamples:
+        """A batch from the replay buffer; buffers that anneal (ERE's eta, PER's beta) get the progress first."""
+        if isinstance(self.replay_buffer, ProgressAwareReplayBuffer):
+            self.replay_buffer.set_progress(self._current_progress_remaining)
+        return self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+
+    def _update_priorities(self, replay_data: ReplayBufferSamples, td_errors: th.Tensor) -> None:
+        """With prioritized replay, new priorities from the TD errors (B, n_critics): mean of |Q_i - y|."""
+        if isinstance(replay_data, PrioritizedReplayBufferSamples):
+            priorities = td_errors.abs().mean(dim=1).cpu().numpy()
+            self.replay_buffer.update_priorities(replay_data.indices, priorities)  # type: ignore[union-attr]
 
     def _optimizers(self) -> list[th.optim.Optimizer]:
         """Optimizers whose learning rate follows ``learning_rate`` (the temperature's included, as in SB3)."""

@@ -7,6 +7,7 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
@@ -170,17 +171,17 @@ class SACD(MaxEntOffPolicyAlgorithm):
             seed=seed,
             support_multi_env=True,
             sde_support=False,
-            supported_action_spaces=None,  # checked in _check_spaces, with a message saying what to use
+            supported_action_spaces=None,  # checked in _check_action_space, with a message saying what to use
         )
         self.target_entropy_ratio = target_entropy_ratio
         if _init_setup_model:
             self._setup_model()
 
-    def _check_spaces(self) -> None:
-        check_discrete_action_space(self.action_space, "SACD", "sb3_maxent.MaxEntSAC or stable_baselines3.SAC")
+    def _check_action_space(self, action_space: spaces.Space) -> None:
+        check_discrete_action_space(action_space, "SACD", "sb3_maxent.MaxEntSAC")
 
     def _default_target_entropy(self) -> AnnealedValue:
-        # _check_spaces has made sure the action space is Discrete
+        # _check_action_space has made sure the action space is Discrete
         return discrete_target_entropy(int(self.action_space.n), self.target_entropy_ratio)  # type: ignore[attr-defined]
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
@@ -192,7 +193,7 @@ class SACD(MaxEntOffPolicyAlgorithm):
         ent_coefs, entropies, ent_coef_losses = [], [], []
 
         for _ in range(gradient_steps):
-            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            replay_data = self._sample_replay(batch_size)
             # n-step buffers give gamma**k per sample (k < n at episode ends)
             discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
             # alpha of this step; a learned alpha is updated at the end of the step
@@ -215,7 +216,11 @@ class SACD(MaxEntOffPolicyAlgorithm):
             q_values = self.critic(replay_data.observations)  # (B, N, A)
             actions = replay_data.actions.long().view(-1, 1, 1).expand(-1, q_values.shape[1], 1)
             current_q_values = q_values.gather(dim=2, index=actions).squeeze(-1)  # (B, N)
-            loss_critic, _ = critic_loss(current_q_values, target_q_values)
+            # importance weights with prioritized replay, else None
+            loss_critic, td_errors = critic_loss(
+                current_q_values, target_q_values, getattr(replay_data, "weights", None)
+            )
+            self._update_priorities(replay_data, td_errors)
             critic_losses.append(loss_critic.item())
             self.critic.optimizer.zero_grad()
             loss_critic.backward()

@@ -1,0 +1,392 @@
+"""Replay buffers: emphasize recent experience (ERE), prioritized replay (PER), and both together.
+
+All three subclass SB3's ``ReplayBuffer`` and work with ``replay_buffer_class=`` of the package's
+algorithms; ``EREReplayBuffer`` also with SB3's ``SAC``, ``TD3`` and sb3-contrib's ``TQC`` (which never
+read importance weights; add :class:`ReplayProgressCallback` so that its eta is annealed).
+
+Rows and transitions: SB3 stores ``n_envs`` transitions per row (one per env), so a buffer of
+``buffer_size`` rows holds ``buffer_size * n_envs`` transitions. Window sizes and priorities here count
+transitions.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
+from stable_baselines3.common.vec_env import VecNormalize
+
+
+class PrioritizedReplayBufferSamples(NamedTuple):
+    """SB3's ``ReplayBufferSamples`` plus importance weights and the sampled transitions' indices."""
+
+    observations: th.Tensor
+    actions: th.Tensor
+    next_observations: th.Tensor
+    dones: th.Tensor
+    rewards: th.Tensor
+    discounts: th.Tensor | None
+    weights: th.Tensor  # (B, 1), max-normalised importance weights
+    indices: np.ndarray  # (B,) transition indices (row * n_envs + env), for update_priorities
+
+
+class ProgressAwareReplayBuffer(ReplayBuffer):
+    """Base of the package's buffers: knows the training progress (set by the algorithm, or by
+    :class:`ReplayProgressCallback`) and samples given (row, env) pairs."""
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        n_envs: int = 1,
+        optimize_memory_usage: bool = False,
+        handle_timeout_termination: bool = True,
+    ):
+        name = type(self).__name__
+        if optimize_memory_usage:
+            raise ValueError(
+                f"{name} does not support optimize_memory_usage=True (its next observation is the row after, "
+                "which recency windows and priorities cannot track): pass optimize_memory_usage=False."
+            )
+        if isinstance(observation_space, spaces.Dict):
+            raise ValueError(f"{name} does not support Dict observation spaces; use SB3's DictReplayBuffer.")
+        super().__init__(
+            buffer_size,
+            observation_space,
+            action_space,
+            device=device,
+            n_envs=n_envs,
+            optimize_memory_usage=False,
+            handle_timeout_termination=handle_timeout_termination,
+        )
+        self.progress_remaining = 1.0
+
+    def set_progress(self, progress_remaining: float) -> None:
+        """Training progress, 1 at the start and 0 at the end (SB3's ``_current_progress_remaining``)."""
+        self.progress_remaining = float(progress_remaining)
+
+    def n_transitions(self) -> int:
+        """Transitions stored (rows times envs)."""
+        return self.size() * self.n_envs
+
+    def _newest_rows(self, n_rows: int) -> np.ndarray:
+        """Indices of the ``n_rows`` most recently written rows, newest first (ring buffer aware)."""
+        return (self.pos - 1 - np.arange(n_rows)) % self.buffer_size
+
+    def _samples_at(self, rows: np.ndarray, envs: np.ndarray, env: VecNormalize | None) -> list[np.ndarray]:
+        """Observations, actions, next observations, dones (terminations only) and rewards of the pairs."""
+        return [
+            self._normalize_obs(self.observations[rows, envs, :], env),
+            self.actions[rows, envs, :],
+            self._normalize_obs(self.next_observations[rows, envs, :], env),
+            (self.dones[rows, envs] * (1 - self.timeouts[rows, envs])).reshape(-1, 1),
+            self._normalize_reward(self.rewards[rows, envs].reshape(-1, 1), env),
+        ]
+
+
+class EREReplayBuffer(ProgressAwareReplayBuffer):
+    """Emphasize recent experience (Wang & Ross 2019, https://arxiv.org/abs/1906.04009).
+
+    The k-th of K updates samples uniformly from the newest
+
+    ``c_k = max(N * eta ** (k * 1000 / K), c_min)``
+
+    transitions, N the number stored, eta annealed linearly from ``eta0`` to 1 over training. k counts
+    ``sample()`` calls:
+
+    - ``period=1000`` (an int K, the default): k runs 1..K over K consecutive updates *across*
+      ``train()`` calls, so SB3's usual ``train_freq=1, gradient_steps=1`` sweeps the window like one
+      paper episode of 1000 updates;
+    - ``period="rollout"``: the paper's schedule. K is the number of transitions collected since the
+      previous update and k restarts at 1 after each rollout; use it with ``train_freq=(1, "episode"),
+      gradient_steps=-1`` (K updates at the end of each episode of K steps).
+
+    The window holds whole rows: ``ceil(c_k / n_envs)`` newest rows, from which a row and an env are
+    drawn uniformly.
+
+    :param eta0: initial eta (paper: 0.994; 1.0 gives uniform replay)
+    :param c_min: smallest window, in transitions (paper: 5000)
+    :param period: K, or ``"rollout"``
+    """
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        n_envs: int = 1,
+        optimize_memory_usage: bool = False,
+        handle_timeout_termination: bool = True,
+        eta0: float = 0.994,
+        c_min: int = 5000,
+        period: int | str = 1000,
+    ):
+        super().__init__(
+            buffer_size,
+            observation_space,
+            action_space,
+            device,
+            n_envs,
+            optimize_memory_usage,
+            handle_timeout_termination,
+        )
+        if not (0.0 < eta0 <= 1.0):
+            raise ValueError(f"eta0 must lie in (0, 1], got {eta0}")
+        if c_min < 1:
+            raise ValueError(f"c_min must be >= 1, got {c_min}")
+        if period != "rollout" and not (isinstance(period, int) and period >= 1):
+            raise ValueError(f"period must be a positive int (updates per sweep) or 'rollout', got {period!r}")
+        self.eta0, self.c_min, self.period = eta0, c_min, period
+        self.k = 0  # updates done in the current sweep
+        self.sweep_length = period if isinstance(period, int) else 0
+        self._rows_since_sample = 0
+
+    @property
+    def eta(self) -> float:
+        """eta now: linear from eta0 to 1 over training."""
+        return self.eta0 + (1.0 - self.eta0) * (1.0 - self.progress_remaining)
+
+    def window(self, k: int, sweep_length: int) -> int:
+        """``c_k``, in transitions, for the k-th of ``sweep_length`` updates (never more than stored)."""
+        n = self.n_transitions()
+        c_k = max(int(n * self.eta ** (k * 1000.0 / sweep_length)), self.c_min)
+        return min(c_k, n)
+
+    def add(self, *args: Any, **kwargs: Any) -> None:
+        super().add(*args, **kwargs)
+        self._rows_since_sample += 1
+
+    def _next_window_rows(self) -> int:
+        """Advance k and return the number of newest rows to sample from."""
+        if self.period == "rollout":
+            if self._rows_since_sample > 0:  # a new rollout: K = transitions collected since the last update
+                self.sweep_length, self.k = self._rows_since_sample * self.n_envs, 0
+        elif self.k >= self.sweep_length:
+            self.k = 0
+        self._rows_since_sample = 0
+        self.k += 1
+        k = min(self.k, self.sweep_length)  # "rollout": more updates than steps keep the last window
+        return math.ceil(self.window(k, self.sweep_length) / self.n_envs)
+
+    def sample(self, batch_size: int, env: VecNormalize | None = None) -> ReplayBufferSamples:
+        n_rows = self._next_window_rows()
+        rows = self._newest_rows(n_rows)[np.random.randint(0, n_rows, size=batch_size)]
+        envs = np.random.randint(0, self.n_envs, size=batch_size)
+        return ReplayBufferSamples(*map(self.to_torch, self._samples_at(rows, envs, env)))
+
+
+class SumTree:
+    """Binary sum tree over ``capacity`` leaves, vectorised with numpy (no Python loop over a batch).
+
+    Node 1 is the root, node i has children 2i and 2i+1, leaves start at ``self.first_leaf``.
+    """
+
+    def __init__(self, capacity: int):
+        self.capacity = capacity
+        self.first_leaf = 1 << max(1, math.ceil(math.log2(max(capacity, 2))))
+        self.nodes = np.zeros(2 * self.first_leaf, dtype=np.float64)
+
+    @property
+    def total(self) -> float:
+        return float(self.nodes[1])
+
+    def get(self, leaves: np.ndarray) -> np.ndarray:
+        return self.nodes[self.first_leaf + leaves]
+
+    def set(self, leaves: np.ndarray, values: np.ndarray) -> None:
+        """Set leaf values and recompute their ancestors, one tree level per numpy call."""
+        nodes = self.first_leaf + np.asarray(leaves)
+        self.nodes[nodes] = values
+        nodes = np.unique(nodes // 2)
+        while nodes[0] >= 1:
+            self.nodes[nodes] = self.nodes[2 * nodes] + self.nodes[2 * nodes + 1]
+            if nodes[0] == 1:
+                break
+            nodes = np.unique(nodes // 2)
+
+    def prefix(self, leaf: int) -> float:
+        """Sum of the leaves before ``leaf``."""
+        node, total = self.first_leaf + leaf, 0.0
+        while node > 1:
+            if node % 2 == 1:
+                total += self.nodes[node - 1]
+            node //= 2
+        return total
+
+    def find(self, mass: np.ndarray) -> np.ndarray:
+        """Leaf indices i with prefix(i) <= mass < prefix(i + 1), for a batch of masses."""
+        nodes = np.ones(len(mass), dtype=np.int64)
+        mass = np.array(mass, dtype=np.float64)
+        while nodes[0] < self.first_leaf:
+            left = 2 * nodes
+            go_right = mass >= self.nodes[left]
+            mass = np.where(go_right, mass - self.nodes[left], mass)
+            nodes = np.where(go_right, left + 1, left)
+        return nodes - self.first_leaf
+
+
+class PrioritizedReplayBuffer(ProgressAwareReplayBuffer):
+    """Proportional prioritized replay (Schaul et al. 2016, https://arxiv.org/abs/1511.05952).
+
+    Transition i is drawn with probability ``P(i) = p_i^alpha / sum_j p_j^alpha``, ``p_i = |delta_i| + eps``
+    (new transitions get the largest priority seen so far), by stratified sampling over a sum tree. Samples
+    carry importance weights ``w_i = (N P(i))^-beta / max_batch w`` and their indices; beta is annealed
+    linearly from ``beta0`` to 1 over training. The package's algorithms weight their critic loss by ``w``
+    and call :meth:`update_priorities` with the critics' TD errors.
+
+    :param alpha: priority exponent (0 = uniform)
+    :param beta0: initial importance-sampling exponent
+    :param eps: added to ``|delta|`` so that no transition has zero probability
+    """
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        n_envs: int = 1,
+        optimize_memory_usage: bool = False,
+        handle_timeout_termination: bool = True,
+        alpha: float = 0.6,
+        beta0: float = 0.4,
+        eps: float = 1e-6,
+        **kwargs: Any,
+    ):
+        super().__init__(
+            buffer_size,
+            observation_space,
+            action_space,
+            device,
+            n_envs,
+            optimize_memory_usage,
+            handle_timeout_termination,
+            **kwargs,  # the ERE arguments of PrioritizedEREReplayBuffer
+        )
+        if alpha < 0 or not (0.0 <= beta0 <= 1.0) or eps <= 0:
+            raise ValueError(f"need alpha >= 0, 0 <= beta0 <= 1 and eps > 0; got {alpha}, {beta0}, {eps}")
+        self.alpha, self.beta0, self.eps = alpha, beta0, eps
+        self.tree = SumTree(self.buffer_size * self.n_envs)  # SB3 divides buffer_size by n_envs
+        self.max_priority = 1.0
+
+    @property
+    def beta(self) -> float:
+        """beta now: linear from beta0 to 1 over training."""
+        return self.beta0 + (1.0 - self.beta0) * (1.0 - self.progress_remaining)
+
+    def add(self, *args: Any, **kwargs: Any) -> None:
+        row = self.pos
+        super().add(*args, **kwargs)
+        leaves = row * self.n_envs + np.arange(self.n_envs)
+        self.tree.set(leaves, np.full(self.n_envs, self.max_priority**self.alpha))
+
+    def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
+        """Set ``p_i = |delta_i| + eps`` for the sampled transitions.
+
+        :param indices: ``samples.indices``
+        :param td_errors: (B,) TD errors (the algorithms pass the mean of |Q_i - y| over critics)
+        """
+        priorities = np.abs(np.asarray(td_errors, dtype=np.float64)).reshape(-1) + self.eps
+        if not np.all(np.isfinite(priorities)):
+            raise ValueError("update_priorities got NaN or inf TD errors; the critics have diverged")
+        self.max_priority = max(self.max_priority, float(priorities.max()))
+        self.tree.set(np.asarray(indices), priorities**self.alpha)
+
+    def _sample_prioritized(
+        self, batch_size: int, env: VecNormalize | None, first: int, count: int
+    ) -> PrioritizedReplayBufferSamples:
+        """Sample among the ``count`` transitions from leaf ``first`` on (wrapping around the buffer)."""
+        capacity = self.buffer_size * self.n_envs
+        end = first + count
+        ranges = [(first, end)] if end <= capacity else [(first, capacity), (0, end - capacity)]
+        starts = np.array([self.tree.prefix(a) for a, _ in ranges])
+        masses = np.array([self.tree.prefix(b) if b < capacity else self.tree.total for _, b in ranges]) - starts
+        total = float(masses.sum())
+
+        def leaves_at(u: np.ndarray) -> np.ndarray:
+            """Leaves at mass u in [0, total) of the window (u past the first range goes to the second)."""
+            u = np.minimum(u, np.nextafter(total, 0.0))
+            return self.tree.find(np.where(u >= masses[0], u - masses[0] + starts[-1], u + starts[0]))
+
+        # stratified: one uniform draw in each of batch_size equal slices of the window's mass
+        leaves = leaves_at((np.arange(batch_size) + np.random.uniform(size=batch_size)) * (total / batch_size))
+        for _ in range(8):  # float round-off can land on an empty neighbour: redraw those few
+            empty = self.tree.get(leaves) <= 0
+            if not empty.any():
+                break
+            leaves[empty] = leaves_at(np.random.uniform(size=int(empty.sum())) * total)
+        probs = self.tree.get(leaves) / total
+        weights = (count * probs) ** (-self.beta)
+        weights = (weights / weights.max()).astype(np.float32).reshape(-1, 1)
+        rows, envs = np.divmod(leaves, self.n_envs)
+        data = [self.to_torch(x) for x in self._samples_at(rows, envs, env)]
+        return PrioritizedReplayBufferSamples(*data, None, self.to_torch(weights), leaves)
+
+    def sample(self, batch_size: int, env: VecNormalize | None = None) -> PrioritizedReplayBufferSamples:
+        return self._sample_prioritized(batch_size, env, first=0, count=self.n_transitions())
+
+
+class PrioritizedEREReplayBuffer(PrioritizedReplayBuffer, EREReplayBuffer):
+    """Prioritized replay inside the ERE window (the combined variant of Wang & Ross 2019).
+
+    Each update samples by priority among the newest ``c_k`` transitions (see :class:`EREReplayBuffer`);
+    importance weights use the window's size and mass. Arguments are those of both parents.
+    """
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        n_envs: int = 1,
+        optimize_memory_usage: bool = False,
+        handle_timeout_termination: bool = True,
+        alpha: float = 0.6,
+        beta0: float = 0.4,
+        eps: float = 1e-6,
+        eta0: float = 0.994,
+        c_min: int = 5000,
+        period: int | str = 1000,
+    ):
+        super().__init__(
+            buffer_size,
+            observation_space,
+            action_space,
+            device,
+            n_envs,
+            optimize_memory_usage,
+            handle_timeout_termination,
+            alpha=alpha,
+            beta0=beta0,
+            eps=eps,
+            eta0=eta0,
+            c_min=c_min,
+            period=period,
+        )
+
+    def sample(self, batch_size: int, env: VecNormalize | None = None) -> PrioritizedReplayBufferSamples:
+        n_rows = self._next_window_rows()
+        oldest_row = int(self._newest_rows(n_rows)[-1])
+        return self._sample_prioritized(batch_size, env, first=oldest_row * self.n_envs, count=n_rows * self.n_envs)
+
+
+class ReplayProgressCallback(BaseCallback):
+    """Tells a buffer with ``set_progress`` how far training is, for algorithms that do not (SB3's SAC, TD3,
+    sb3-contrib's TQC): ``SAC(..., replay_buffer_class=EREReplayBuffer).learn(n, callback=ReplayProgressCallback())``.
+    """
+
+    def _on_step(self) -> bool:
+        buffer = getattr(self.model, "replay_buffer", None)
+        if isinstance(buffer, ProgressAwareReplayBuffer):
+            buffer.set_progress(self.model._current_progress_remaining)
+        return True

@@ -1,0 +1,247 @@
+"""Soft Actor-Critic for continuous actions on the package's shared temperature layer (MaxEntSAC)."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.sac.policies import Actor, CnnPolicy, MlpPolicy, MultiInputPolicy, SACPolicy
+
+from sb3_maxent.common.losses import actor_loss, critic_loss, soft_target
+from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
+
+SelfMaxEntSAC = TypeVar("SelfMaxEntSAC", bound="MaxEntSAC")
+
+
+def check_bounded_box_action_space(action_space: spaces.Space, algo: str) -> None:
+    """Refuse anything but a bounded ``Box``: the policy squashes its actions with tanh into the bounds."""
+    if isinstance(action_space, spaces.Discrete):
+        raise ValueError(f"{algo} needs a continuous (Box) action space, got {action_space}: use sb3_maxent.SACD.")
+    if not isinstance(action_space, spaces.Box):
+        raise ValueError(f"{algo} needs a Box action space, got {type(action_space).__name__}: {action_space}.")
+    if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
+        raise ValueError(
+            f"{algo} squashes actions into the Box bounds, but {action_space} is unbounded: give the action "
+            "space finite low/high (e.g. wrap the env with gymnasium.wrappers.ClipAction on a bounded space)."
+        )
+
+
+class MaxEntSAC(MaxEntOffPolicyAlgorithm):
+    """Soft Actor-Critic (Haarnoja et al. 2018, https://arxiv.org/abs/1801.01290 and 1812.05905) for Box actions.
+
+    SB3's SAC, step for step (same policy class, losses, update order and defaults), on the package's
+    shared pieces: the temperature layer (constant, ``"auto"``, annealed alpha, annealed target entropy),
+    the losses of :mod:`sb3_maxent.common.losses`, and the replay buffers of
+    :mod:`sb3_maxent.common.buffers` (prioritized replay weights the critic loss and gets new priorities
+    from the TD errors). Differences from SB3's SAC:
+
+    - ``target_update_interval`` counts gradient steps over the whole run (SB3 counts within one
+      ``train()`` call); with the default 1 both update every step,
+    - ``train/entropy`` (``-log pi`` of the sampled actions, a one-sample estimate) and
+      ``train/target_entropy`` are logged.
+
+    :param policy: the policy model to use (``MlpPolicy``, ``CnnPolicy``, ``MultiInputPolicy``: SB3's SACPolicy)
+    :param env: the environment to learn from (if registered in Gymnasium, can be str)
+    :param learning_rate: learning rate for Adam, the same for actor, critics and temperature
+    :param buffer_size: size of the replay buffer
+    :param learning_starts: steps collected with uniformly random actions before learning starts
+    :param batch_size: minibatch size for each gradient update
+    :param tau: soft update coefficient of the target critics
+    :param gamma: discount factor
+    :param train_freq: update the model every ``train_freq`` steps, or a tuple such as ``(1, "episode")``
+    :param gradient_steps: gradient steps after each rollout; ``-1`` does as many as environment steps
+    :param action_noise: action noise added during collection (rarely useful with SAC)
+    :param replay_buffer_class: replay buffer class, e.g. ``EREReplayBuffer``, ``PrioritizedReplayBuffer``
+    :param replay_buffer_kwargs: keyword arguments for the replay buffer (``eta0``, ``alpha``, ...)
+    :param optimize_memory_usage: memory-efficient replay buffer variant (SB3 issue #37)
+    :param n_steps: n-step returns through SB3's ``NStepReplayBuffer`` when ``replay_buffer_class`` is None
+    :param ent_coef: temperature alpha: a float, ``"auto"``, ``"auto_<init>"``, or an annealing string
+    :param target_update_interval: update the target critics every this many gradient steps
+    :param target_entropy: target entropy of the automatic temperature: ``"auto"`` (``-dim(A)``), a float,
+        or an annealing string such as ``"lin_-1_-6"``
+    :param use_sde: generalized State-Dependent Exploration instead of independent Gaussian noise
+    :param sde_sample_freq: sample a new gSDE noise matrix every n steps (-1: once per rollout)
+    :param use_sde_at_warmup: use gSDE instead of uniform sampling before learning starts
+    :param stats_window_size: window size for the rollout logging, in episodes
+    :param tensorboard_log: the log location for TensorBoard (if None, no logging)
+    :param policy_kwargs: additional arguments for the policy on creation
+    :param verbose: 0 no output, 1 info messages, 2 debug messages
+    :param seed: seed for the pseudo random generators
+    :param device: device on which the code should run
+    :param _init_setup_model: whether to build the networks when the instance is created
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    policy: SACPolicy
+    actor: Actor
+    critic: ContinuousCritic
+    critic_target: ContinuousCritic
+
+    def __init__(
+        self,
+        policy: str | type[SACPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 3e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        ent_coef: str | float = "auto",
+        target_update_interval: int = 1,
+        target_entropy: str | float = "auto",
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        use_sde_at_warmup: bool = False,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ):
+        super().__init__(
+            policy=policy,
+            env=env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            ent_coef=ent_coef,
+            target_entropy=target_entropy,
+            target_update_interval=target_update_interval,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
+            use_sde_at_warmup=use_sde_at_warmup,
+            support_multi_env=True,
+            supported_action_spaces=None,  # checked in _check_action_space, with a message saying what to use
+        )
+        if _init_setup_model:
+            self._setup_model()
+
+    def _check_action_space(self, action_space: spaces.Space) -> None:
+        check_bounded_box_action_space(action_space, "MaxEntSAC")
+
+    def _default_target_entropy(self) -> float:
+        """``-dim(A)`` (Haarnoja et al. 2019, section 5), SB3's heuristic."""
+        return -float(np.prod(self.action_space.shape))  # type: ignore[arg-type]
+
+    def _q_values(self, critic: ContinuousCritic, observations: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """All critics at (s, a), shape (B, n_critics)."""
+        return th.cat(critic(observations, actions), dim=1)
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self._optimizers())
+        progress_remaining = self._current_progress_remaining
+
+        actor_losses, critic_losses = [], []
+        ent_coefs, entropies, ent_coef_losses = [], [], []
+
+        for _ in range(gradient_steps):
+            replay_data = self._sample_replay(batch_size)
+            discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
+            if self.use_sde:  # log_std may have changed since the last gradient step
+                self.actor.reset_noise()
+
+            # Reparameterised actions at s; the actor's parameters do not change before the actor step
+            actions_pi, log_prob = self.actor.action_log_prob(replay_data.observations)
+            log_prob = log_prob.reshape(-1, 1)
+            ent_coef = self.temperature.value(progress_remaining)
+            ent_coefs.append(ent_coef.item())
+
+            # Critic: soft Bellman target with a sampled next action
+            with th.no_grad():
+                next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
+                next_q_values = self._q_values(self.critic_target, replay_data.next_observations, next_actions)
+                target_q_values = soft_target(
+                    replay_data.rewards,
+                    replay_data.dones,
+                    discounts,
+                    next_q_values,
+                    next_log_prob.reshape(-1, 1),
+                    ent_coef,
+                )
+            current_q_values = self._q_values(self.critic, replay_data.observations, replay_data.actions)
+            loss_critic, td_errors = critic_loss(
+                current_q_values, target_q_values, getattr(replay_data, "weights", None)
+            )
+            self._update_priorities(replay_data, td_errors)
+            critic_losses.append(loss_critic.item())
+            self.critic.optimizer.zero_grad()
+            loss_critic.backward()
+            self.critic.optimizer.step()
+
+            # Actor: against the updated critics; only the actor's optimizer steps
+            q_values_pi = self._q_values(self.critic, replay_data.observations, actions_pi)
+            loss_actor = actor_loss(log_prob, q_values_pi, ent_coef)
+            actor_losses.append(loss_actor.item())
+            self.actor.optimizer.zero_grad()
+            loss_actor.backward()
+            self.actor.optimizer.step()
+
+            # Temperature: one-sample entropy estimate -log pi(a~|s)
+            entropy = -log_prob.detach().flatten()
+            entropies.append(entropy.mean().item())
+            loss_ent_coef = self.temperature.update(entropy, progress_remaining)
+            if loss_ent_coef is not None:
+                ent_coef_losses.append(loss_ent_coef)
+
+            self._n_updates += 1
+            self._update_target_networks()
+
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
+        self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
+        self._record_temperature(ent_coefs, entropies, ent_coef_losses)
+
+    def learn(
+        self: SelfMaxEntSAC,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "MaxEntSAC",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfMaxEntSAC:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
