@@ -18,7 +18,7 @@ from typing import Any
 from sb3_maxent.zoo.hyperparams import ConfigError, load_hyperparams, parse_literal
 
 #: Zoo keys (as in rl_zoo3's ALGOS) of the package's algorithms.
-ALGOS: dict[str, str] = {"sacd": "sb3_maxent.SACD"}
+ALGOS: dict[str, str] = {"sacd": "sb3_maxent.SACD", "maxent_sac": "sb3_maxent.MaxEntSAC"}
 
 
 class UsageError(Exception):
@@ -57,9 +57,11 @@ def train(args: argparse.Namespace) -> int:
     import gymnasium as gym
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.evaluation import evaluate_policy
-    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import VecNormalize
 
     algo_class = _algo_class(args.algo)
+    if "Bullet" in args.env:
+        import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
     try:
         gym.spec(args.env)
     except gym.error.Error:
@@ -70,11 +72,15 @@ def train(args: argparse.Namespace) -> int:
     hyperparams.pop("n_timesteps", None)
     policy = hyperparams.pop("policy", "MlpPolicy")
     n_envs = int(hyperparams.pop("n_envs", 1))
+    normalize = hyperparams.pop("normalize", False)
     if args.seed is not None:
         hyperparams["seed"] = args.seed
 
     save_folder = _next_run_folder(Path(args.log_folder), args.algo, args.env)
     env = make_vec_env(args.env, n_envs=n_envs, seed=args.seed)
+    if normalize:
+        # rl_zoo3's convention: `normalize: true` or a dict of VecNormalize arguments
+        env = VecNormalize(env, **(normalize if isinstance(normalize, dict) else {}))
     try:
         model = algo_class(policy, env, tensorboard_log=args.tensorboard_log, verbose=args.verbose, **hyperparams)
     except (TypeError, ValueError) as error:
@@ -83,10 +89,14 @@ def train(args: argparse.Namespace) -> int:
     model.learn(n_timesteps, progress_bar=args.progress)
     save_folder.mkdir(parents=True, exist_ok=True)
     model.save(save_folder / f"{args.env}.zip")
+    if isinstance(env, VecNormalize):
+        env.save(str(save_folder / "vecnormalize.pkl"))
 
     if args.eval_episodes > 0:
-        eval_env = Monitor(gym.make(args.env))
-        eval_env.reset(seed=None if args.seed is None else args.seed + 10_000)
+        eval_env = make_vec_env(args.env, n_envs=1, seed=None if args.seed is None else args.seed + 10_000)
+        if isinstance(env, VecNormalize):  # evaluate on the true reward with the training statistics
+            eval_env = VecNormalize(eval_env, training=False, norm_reward=False, norm_obs=env.norm_obs)
+            eval_env.obs_rms = env.obs_rms
         mean, std = evaluate_policy(model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True)
         print(f"Evaluation over {args.eval_episodes} deterministic episodes: mean return {mean:.1f} +/- {std:.1f}")
     print(f"Saved {save_folder / f'{args.env}.zip'}")

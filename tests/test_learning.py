@@ -32,3 +32,20 @@ def test_sacd_solves_cartpole():
     eval_env.reset(seed=123)
     mean_return, _ = evaluate_policy(model, eval_env, n_eval_episodes=10, deterministic=True)
     assert mean_return >= 400
+
+
+@pytest.mark.slow
+def test_maxent_sac_solves_pendulum():
+    """From zoo_configs/maxent_sac.yml (rl_zoo3's SAC values): mean return >= -250 over 10 deterministic
+    episodes within 20k steps, evaluated every 2k steps."""
+    from sb3_maxent import MaxEntSAC
+
+    hyperparams = load_hyperparams("maxent_sac", "Pendulum-v1")
+    budget = hyperparams.pop("n_timesteps")
+    assert budget == 20_000
+    model = MaxEntSAC(hyperparams.pop("policy"), "Pendulum-v1", seed=0, **hyperparams)
+    eval_env = Monitor(gym.make("Pendulum-v1"))
+    stop = StopTrainingOnRewardThreshold(reward_threshold=-250, verbose=0)
+    callback = EvalCallback(eval_env, callback_on_new_best=stop, n_eval_episodes=10, eval_freq=2_000, verbose=0)
+    model.learn(budget, callback=callback)
+    assert callback.best_mean_reward >= -250, f"best mean return {callback.best_mean_reward}"

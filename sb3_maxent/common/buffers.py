@@ -77,9 +77,9 @@ class ProgressAwareReplayBuffer(ReplayBuffer):
         """Transitions stored (rows times envs)."""
         return self.size() * self.n_envs
 
-    def _newest_rows(self, n_rows: int) -> np.ndarray:
-        """Indices of the ``n_rows`` most recently written rows, newest first (ring buffer aware)."""
-        return (self.pos - 1 - np.arange(n_rows)) % self.buffer_size
+    def _recent_rows(self, n_rows: int, size: int) -> np.ndarray:
+        """``size`` rows drawn uniformly among the ``n_rows`` most recently written (ring buffer aware)."""
+        return (self.pos - 1 - np.random.randint(0, n_rows, size=size)) % self.buffer_size
 
     def _samples_at(self, rows: np.ndarray, envs: np.ndarray, env: VecNormalize | None) -> list[np.ndarray]:
         """Observations, actions, next observations, dones (terminations only) and rewards of the pairs."""
@@ -179,7 +179,7 @@ class EREReplayBuffer(ProgressAwareReplayBuffer):
 
     def sample(self, batch_size: int, env: VecNormalize | None = None) -> ReplayBufferSamples:
         n_rows = self._next_window_rows()
-        rows = self._newest_rows(n_rows)[np.random.randint(0, n_rows, size=batch_size)]
+        rows = self._recent_rows(n_rows, batch_size)
         envs = np.random.randint(0, self.n_envs, size=batch_size)
         return ReplayBufferSamples(*map(self.to_torch, self._samples_at(rows, envs, env)))
 
@@ -204,14 +204,12 @@ class SumTree:
 
     def set(self, leaves: np.ndarray, values: np.ndarray) -> None:
         """Set leaf values and recompute their ancestors, one tree level per numpy call."""
-        nodes = self.first_leaf + np.asarray(leaves)
+        nodes = self.first_leaf + np.asarray(leaves, dtype=np.int64).reshape(-1)
         self.nodes[nodes] = values
-        nodes = np.unique(nodes // 2)
-        while nodes[0] >= 1:
+        # all nodes sit on one level; a parent listed twice is recomputed from the same children
+        while len(nodes) and nodes[0] > 1:
+            nodes = nodes // 2
             self.nodes[nodes] = self.nodes[2 * nodes] + self.nodes[2 * nodes + 1]
-            if nodes[0] == 1:
-                break
-            nodes = np.unique(nodes // 2)
 
     def prefix(self, leaf: int) -> float:
         """Sum of the leaves before ``leaf``."""
@@ -376,7 +374,7 @@ class PrioritizedEREReplayBuffer(PrioritizedReplayBuffer, EREReplayBuffer):
 
     def sample(self, batch_size: int, env: VecNormalize | None = None) -> PrioritizedReplayBufferSamples:
         n_rows = self._next_window_rows()
-        oldest_row = int(self._newest_rows(n_rows)[-1])
+        oldest_row = (self.pos - n_rows) % self.buffer_size
         return self._sample_prioritized(batch_size, env, first=oldest_row * self.n_envs, count=n_rows * self.n_envs)
 
 

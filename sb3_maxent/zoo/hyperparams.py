@@ -16,6 +16,8 @@ from typing import Any
 
 import yaml
 
+from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
+
 
 def _config_dir() -> Path:
     """``zoo_configs/`` of a source checkout (editable install), else the copy installed as data files."""
@@ -79,6 +81,20 @@ def parse_literal(text: str) -> Any:
     return _literal(tree.body, text)
 
 
+def learning_rate_schedule(spec: str) -> AnnealedValue:
+    """A learning-rate string: rl_zoo3's ``"lin_<v>"`` (linear from v to 0) or the package's annealing grammar.
+
+    The result is a callable of SB3's ``progress_remaining``, which SB3 accepts as a schedule.
+    """
+    parts = spec.strip().split("_")
+    if len(parts) == 2 and parts[0] == "lin":
+        spec = f"lin_{parts[1]}_0"
+    try:
+        return parse_annealed(spec, "learning_rate")
+    except (TypeError, ValueError) as error:
+        raise ConfigError(str(error)) from None
+
+
 def load_hyperparams(algo: str, env_id: str, conf_file: str | Path | None = None) -> dict[str, Any]:
     """Hyperparameters for ``env_id`` from ``zoo_configs/<algo>.yml`` (or ``conf_file``).
 
@@ -101,8 +117,11 @@ def load_hyperparams(algo: str, env_id: str, conf_file: str | Path | None = None
         hyperparams = dict(configs["default"])
     else:
         raise ConfigError(f"{path} has no entry for {env_id!r} and no 'default' entry")
-    if isinstance(hyperparams.get("policy_kwargs"), str):
-        hyperparams["policy_kwargs"] = parse_literal(hyperparams["policy_kwargs"])
+    for key in ("policy_kwargs", "normalize"):  # rl_zoo3 writes both as Python strings
+        if isinstance(hyperparams.get(key), str):
+            hyperparams[key] = parse_literal(hyperparams[key])
+    if isinstance(hyperparams.get("learning_rate"), str):
+        hyperparams["learning_rate"] = learning_rate_schedule(hyperparams["learning_rate"])
     for key in ("n_timesteps", "buffer_size", "learning_starts", "batch_size", "gradient_steps"):
         if isinstance(hyperparams.get(key), float) and hyperparams[key].is_integer():
             hyperparams[key] = int(hyperparams[key])
