@@ -45,8 +45,8 @@ def discrete_soft_target(
     :param rewards: (B, 1)
     :param dones: (B, 1) termination flags (truncations are already 0 in SB3's buffers)
     :param discounts: gamma, or (B, 1) per-sample discounts of n-step returns
-    :param next_probs: (B, A) pi(.|s')
-    :param next_log_probs: (B, A) log pi(.|s') from log_softmax
+    :param next_probs: (B, A) ``pi(.|s')``
+    :param next_log_probs: (B, A) ``log pi(.|s')`` from log_softmax
     :param next_q_values_target: (B, N, A) target critics at s'
     :param ent_coef: alpha, a float or a (1,) tensor
     :return: (B, 1)
@@ -133,7 +133,7 @@ def soft_target(
     :param dones: (B, 1) termination flags
     :param discounts: gamma, or (B, 1) per-sample discounts of n-step returns
     :param next_q_values_target: (B, N) target critics at (s', a')
-    :param next_log_prob: (B, 1) log pi(a'|s')
+    :param next_log_prob: (B, 1) ``log pi(a'|s')``
     :param ent_coef: alpha
     :return: (B, 1)
     """
@@ -152,7 +152,7 @@ def actor_loss(log_prob: th.Tensor, q_values_pi: th.Tensor, ent_coef: th.Tensor 
     ``J_pi = mean_s [alpha log pi(a~|s) - min_i Q_i(s, a~)]``, ``a~ = f(eps; s)`` differentiable in the
     policy's parameters; the critics' parameters receive no update from it (only their input does).
 
-    :param log_prob: (B, 1) log pi(a~|s)
+    :param log_prob: (B, 1) ``log pi(a~|s)``
     :param q_values_pi: (B, N) critics at (s, a~)
     :param ent_coef: alpha
     :return: scalar loss
