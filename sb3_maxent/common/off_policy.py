@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import defaultdict
 from typing import Any
 
 import numpy as np
@@ -20,16 +21,18 @@ from sb3_maxent.common.temperature import Temperature, check_ent_coef
 class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
     """SB3's ``OffPolicyAlgorithm`` with the maximum-entropy pieces every algorithm here shares.
 
-    A subclass passes ``ent_coef`` and ``target_entropy`` and implements :meth:`_default_target_entropy`
-    and :meth:`_check_action_space`; its policy has ``actor``, ``critic`` and ``critic_target``. It gets:
+    A subclass passes ``ent_coef`` and ``target_entropy`` and implements :meth:`_default_target_entropy`,
+    :meth:`_check_action_space` and :meth:`_gradient_step`; its policy has ``actor``, ``critic`` and
+    ``critic_target``. It gets:
 
     - ``self.temperature`` (:class:`~sb3_maxent.common.temperature.Temperature`), saved and loaded with
       the model (``log_ent_coef`` and its optimizer),
     - :meth:`_update_target_networks`, counting ``target_update_interval`` in gradient steps over the
       whole run (SB3's SAC counts within one ``train()`` call, so with ``gradient_steps=1`` its interval
       has no effect),
-    - :meth:`_record_temperature` for the ``train/ent_coef``, ``train/entropy``,
-      ``train/target_entropy`` and ``train/ent_coef_loss`` logger keys.
+    - :meth:`train`: the loop over gradient steps, the temperature update and the ``train/ent_coef``,
+      ``train/entropy``, ``train/target_entropy``, ``train/ent_coef_loss`` logger keys; a subclass writes
+      only :meth:`_gradient_step`.
 
     :param ent_coef: temperature alpha: a float, ``"auto"``, ``"auto_<init>"`` or an annealing string
         (see :mod:`sb3_maxent.common.temperature`)
@@ -136,12 +139,45 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             # Running statistics (batch norm) are copied, not averaged (SB3 issue #996).
             polyak_update(self._batch_norm_stats, self._batch_norm_stats_target, 1.0)
 
-    def _record_temperature(self, ent_coefs: list[float], entropies: list[float], ent_coef_losses: list[float]) -> None:
-        self.logger.record("train/ent_coef", float(np.mean(ent_coefs)))
-        self.logger.record("train/entropy", float(np.mean(entropies)))
-        self.logger.record("train/target_entropy", self.temperature.target_entropy(self._current_progress_remaining))
-        if ent_coef_losses:
-            self.logger.record("train/ent_coef_loss", float(np.mean(ent_coef_losses)))
+    def _gradient_step(
+        self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float
+    ) -> tuple[th.Tensor, dict[str, float]]:
+        """One update of the critics and the actor on a batch: the algorithm's own maths.
+
+        :param replay_data: the batch (with ``weights`` and ``indices`` under prioritized replay)
+        :param ent_coef: alpha for this step (the temperature is updated after this call)
+        :param discounts: gamma, or the per-sample discounts of n-step returns
+        :return: the policy's entropy per state (B,), detached, for the temperature; and the losses to log
+        """
+        raise NotImplementedError
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        """``gradient_steps`` updates: the algorithm's :meth:`_gradient_step`, then alpha, then the targets."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self._optimizers())
+        progress_remaining = self._current_progress_remaining
+        logs: dict[str, list[float]] = defaultdict(list)
+        for _ in range(gradient_steps):
+            replay_data = self._sample_replay(batch_size)
+            # n-step buffers give gamma**k per sample (k < n at episode ends)
+            discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
+            # alpha of this step; a learned alpha is updated after the critic and actor steps
+            ent_coef = self.temperature.value(progress_remaining)
+            entropy, losses = self._gradient_step(replay_data, ent_coef, discounts)
+            for key, value in losses.items():
+                logs[key].append(value)
+            logs["ent_coef"].append(ent_coef.item())
+            logs["entropy"].append(entropy.mean().item())
+            loss_ent_coef = self.temperature.update(entropy, progress_remaining)
+            if loss_ent_coef is not None:
+                logs["ent_coef_loss"].append(loss_ent_coef)
+            self._n_updates += 1
+            self._update_target_networks()
+
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        for key, values in logs.items():
+            self.logger.record(f"train/{key}", float(np.mean(values)))
+        self.logger.record("train/target_entropy", self.temperature.target_entropy(progress_remaining))
 
     def _excluded_save_params(self) -> list[str]:
         # The temperature is rebuilt from ``ent_coef`` on load; its tensors travel with ``th.save``.

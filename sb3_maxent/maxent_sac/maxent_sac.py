@@ -10,7 +10,7 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
 from stable_baselines3.sac.policies import Actor, CnnPolicy, MlpPolicy, MultiInputPolicy, SACPolicy
 
 from sb3_maxent.common.losses import actor_loss, critic_loss, soft_target
@@ -163,70 +163,44 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         """All critics at (s, a), shape (B, n_critics)."""
         return th.cat(critic(observations, actions), dim=1)
 
-    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-        self.policy.set_training_mode(True)
-        self._update_learning_rate(self._optimizers())
-        progress_remaining = self._current_progress_remaining
+    def _gradient_step(
+        self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float
+    ) -> tuple[th.Tensor, dict[str, float]]:
+        if self.use_sde:  # log_std may have changed since the last gradient step
+            self.actor.reset_noise()
+        # Reparameterised actions at s (drawn first, as SB3 does); the actor does not change before its step
+        actions_pi, log_prob = self.actor.action_log_prob(replay_data.observations)
+        log_prob = log_prob.reshape(-1, 1)
 
-        actor_losses, critic_losses = [], []
-        ent_coefs, entropies, ent_coef_losses = [], [], []
-
-        for _ in range(gradient_steps):
-            replay_data = self._sample_replay(batch_size)
-            discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
-            if self.use_sde:  # log_std may have changed since the last gradient step
-                self.actor.reset_noise()
-
-            # Reparameterised actions at s; the actor's parameters do not change before the actor step
-            actions_pi, log_prob = self.actor.action_log_prob(replay_data.observations)
-            log_prob = log_prob.reshape(-1, 1)
-            ent_coef = self.temperature.value(progress_remaining)
-            ent_coefs.append(ent_coef.item())
-
-            # Critic: soft Bellman target with a sampled next action
-            with th.no_grad():
-                next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
-                next_q_values = self._q_values(self.critic_target, replay_data.next_observations, next_actions)
-                target_q_values = soft_target(
-                    replay_data.rewards,
-                    replay_data.dones,
-                    discounts,
-                    next_q_values,
-                    next_log_prob.reshape(-1, 1),
-                    ent_coef,
-                )
-            current_q_values = self._q_values(self.critic, replay_data.observations, replay_data.actions)
-            loss_critic, td_errors = critic_loss(
-                current_q_values, target_q_values, getattr(replay_data, "weights", None)
+        # Critic: soft Bellman target with a sampled next action
+        with th.no_grad():
+            next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
+            next_q_values = self._q_values(self.critic_target, replay_data.next_observations, next_actions)
+            target_q_values = soft_target(
+                replay_data.rewards,
+                replay_data.dones,
+                discounts,
+                next_q_values,
+                next_log_prob.reshape(-1, 1),
+                ent_coef,
             )
-            self._update_priorities(replay_data, td_errors)
-            critic_losses.append(loss_critic.item())
-            self.critic.optimizer.zero_grad()
-            loss_critic.backward()
-            self.critic.optimizer.step()
+        current_q_values = self._q_values(self.critic, replay_data.observations, replay_data.actions)
+        loss_critic, td_errors = critic_loss(current_q_values, target_q_values, getattr(replay_data, "weights", None))
+        self._update_priorities(replay_data, td_errors)
+        self.critic.optimizer.zero_grad()
+        loss_critic.backward()
+        self.critic.optimizer.step()
 
-            # Actor: against the updated critics; only the actor's optimizer steps
-            q_values_pi = self._q_values(self.critic, replay_data.observations, actions_pi)
-            loss_actor = actor_loss(log_prob, q_values_pi, ent_coef)
-            actor_losses.append(loss_actor.item())
-            self.actor.optimizer.zero_grad()
-            loss_actor.backward()
-            self.actor.optimizer.step()
+        # Actor: against the updated critics; only the actor's optimizer steps
+        q_values_pi = self._q_values(self.critic, replay_data.observations, actions_pi)
+        loss_actor = actor_loss(log_prob, q_values_pi, ent_coef)
+        self.actor.optimizer.zero_grad()
+        loss_actor.backward()
+        self.actor.optimizer.step()
 
-            # Temperature: one-sample entropy estimate -log pi(a~|s)
-            entropy = -log_prob.detach().flatten()
-            entropies.append(entropy.mean().item())
-            loss_ent_coef = self.temperature.update(entropy, progress_remaining)
-            if loss_ent_coef is not None:
-                ent_coef_losses.append(loss_ent_coef)
-
-            self._n_updates += 1
-            self._update_target_networks()
-
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
-        self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
-        self._record_temperature(ent_coefs, entropies, ent_coef_losses)
+        # one-sample entropy estimate -log pi(a~|s), for the temperature
+        entropy = -log_prob.detach().flatten()
+        return entropy, {"critic_loss": loss_critic.item(), "actor_loss": loss_actor.item()}
 
     def learn(
         self: SelfMaxEntSAC,

@@ -5,12 +5,11 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar, TypeVar
 
-import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
 
 from sb3_maxent.common.losses import (
     categorical_entropy,
@@ -184,72 +183,44 @@ class SACD(MaxEntOffPolicyAlgorithm):
         # _check_action_space has made sure the action space is Discrete
         return discrete_target_entropy(int(self.action_space.n), self.target_entropy_ratio)  # type: ignore[attr-defined]
 
-    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-        self.policy.set_training_mode(True)
-        self._update_learning_rate(self._optimizers())
-        progress_remaining = self._current_progress_remaining
-
-        actor_losses, critic_losses = [], []
-        ent_coefs, entropies, ent_coef_losses = [], [], []
-
-        for _ in range(gradient_steps):
-            replay_data = self._sample_replay(batch_size)
-            # n-step buffers give gamma**k per sample (k < n at episode ends)
-            discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
-            # alpha of this step; a learned alpha is updated at the end of the step
-            ent_coef = self.temperature.value(progress_remaining)
-            ent_coefs.append(ent_coef.item())
-
-            # Critic: soft Bellman target with the exact expectation over next actions
-            with th.no_grad():
-                next_probs, next_log_probs = self.actor.action_probs(replay_data.next_observations)
-                next_q_values = self.critic_target(replay_data.next_observations)  # (B, N, A)
-                target_q_values = discrete_soft_target(
-                    replay_data.rewards,
-                    replay_data.dones,
-                    discounts,
-                    next_probs,
-                    next_log_probs,
-                    next_q_values,
-                    ent_coef,
-                )
-            q_values = self.critic(replay_data.observations)  # (B, N, A)
-            actions = replay_data.actions.long().view(-1, 1, 1).expand(-1, q_values.shape[1], 1)
-            current_q_values = q_values.gather(dim=2, index=actions).squeeze(-1)  # (B, N)
-            # importance weights with prioritized replay, else None
-            loss_critic, td_errors = critic_loss(
-                current_q_values, target_q_values, getattr(replay_data, "weights", None)
+    def _gradient_step(
+        self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float
+    ) -> tuple[th.Tensor, dict[str, float]]:
+        # Critic: soft Bellman target with the exact expectation over next actions
+        with th.no_grad():
+            next_probs, next_log_probs = self.actor.action_probs(replay_data.next_observations)
+            next_q_values = self.critic_target(replay_data.next_observations)  # (B, N, A)
+            target_q_values = discrete_soft_target(
+                replay_data.rewards,
+                replay_data.dones,
+                discounts,
+                next_probs,
+                next_log_probs,
+                next_q_values,
+                ent_coef,
             )
-            self._update_priorities(replay_data, td_errors)
-            critic_losses.append(loss_critic.item())
-            self.critic.optimizer.zero_grad()
-            loss_critic.backward()
-            self.critic.optimizer.step()
+        q_values = self.critic(replay_data.observations)  # (B, N, A)
+        actions = replay_data.actions.long().view(-1, 1, 1).expand(-1, q_values.shape[1], 1)
+        current_q_values = q_values.gather(dim=2, index=actions).squeeze(-1)  # (B, N)
+        # importance weights under prioritized replay, else None
+        loss_critic, td_errors = critic_loss(current_q_values, target_q_values, getattr(replay_data, "weights", None))
+        self._update_priorities(replay_data, td_errors)
+        self.critic.optimizer.zero_grad()
+        loss_critic.backward()
+        self.critic.optimizer.step()
 
-            # Actor: exact expectation over actions against the updated critics (held fixed)
-            probs, log_probs = self.actor.action_probs(replay_data.observations)
-            with th.no_grad():
-                q_values_pi = self.critic(replay_data.observations)
-            loss_actor = discrete_actor_loss(probs, log_probs, q_values_pi, ent_coef)
-            actor_losses.append(loss_actor.item())
-            self.actor.optimizer.zero_grad()
-            loss_actor.backward()
-            self.actor.optimizer.step()
+        # Actor: exact expectation over actions against the updated critics (held fixed)
+        probs, log_probs = self.actor.action_probs(replay_data.observations)
+        with th.no_grad():
+            q_values_pi = self.critic(replay_data.observations)
+        loss_actor = discrete_actor_loss(probs, log_probs, q_values_pi, ent_coef)
+        self.actor.optimizer.zero_grad()
+        loss_actor.backward()
+        self.actor.optimizer.step()
 
-            # Temperature: the entropy of the batch's policy (before this actor step) against the target
-            entropy = categorical_entropy(probs.detach(), log_probs.detach())
-            entropies.append(entropy.mean().item())
-            loss_ent_coef = self.temperature.update(entropy, progress_remaining)
-            if loss_ent_coef is not None:
-                ent_coef_losses.append(loss_ent_coef)
-
-            self._n_updates += 1
-            self._update_target_networks()
-
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
-        self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
-        self._record_temperature(ent_coefs, entropies, ent_coef_losses)
+        # the entropy of the batch's policy (before this actor step), for the temperature
+        entropy = categorical_entropy(probs.detach(), log_probs.detach())
+        return entropy, {"critic_loss": loss_critic.item(), "actor_loss": loss_actor.item()}
 
     def learn(
         self: SelfSACD,
