@@ -337,40 +337,10 @@ class PrioritizedEREReplayBuffer(PrioritizedReplayBuffer, EREReplayBuffer):
     """Prioritized replay inside the ERE window (the combined variant of Wang & Ross 2019).
 
     Each update samples by priority among the newest ``c_k`` transitions (see :class:`EREReplayBuffer`);
-    importance weights use the window's size and mass. Arguments are those of both parents.
+    importance weights use the window's size and mass. Keyword arguments are those of both parents
+    (``alpha``, ``beta0``, ``eps``, ``eta0``, ``c_min``, ``period``): ``PrioritizedReplayBuffer.__init__``
+    passes the ERE ones on along the method resolution order.
     """
-
-    def __init__(
-        self,
-        buffer_size: int,
-        observation_space: spaces.Space,
-        action_space: spaces.Space,
-        device: th.device | str = "auto",
-        n_envs: int = 1,
-        optimize_memory_usage: bool = False,
-        handle_timeout_termination: bool = True,
-        alpha: float = 0.6,
-        beta0: float = 0.4,
-        eps: float = 1e-6,
-        eta0: float = 0.994,
-        c_min: int = 5000,
-        period: int | str = 1000,
-    ):
-        super().__init__(
-            buffer_size,
-            observation_space,
-            action_space,
-            device,
-            n_envs,
-            optimize_memory_usage,
-            handle_timeout_termination,
-            alpha=alpha,
-            beta0=beta0,
-            eps=eps,
-            eta0=eta0,
-            c_min=c_min,
-            period=period,
-        )
 
     def sample(self, batch_size: int, env: VecNormalize | None = None) -> PrioritizedReplayBufferSamples:
         n_rows = self._next_window_rows()
