@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from sb3_maxent.zoo.hyperparams import ConfigError, load_hyperparams, parse_literal
+from sb3_maxent.zoo.hyperparams import ConfigError, convert_hyperparams, load_hyperparams, parse_literal
 
 #: Zoo keys (as in rl_zoo3's ALGOS) of the package's algorithms.
 ALGOS: dict[str, str] = {"sacd": "sb3_maxent.SACD", "maxent_sac": "sb3_maxent.MaxEntSAC"}
@@ -67,7 +67,7 @@ def train(args: argparse.Namespace) -> int:
     except gym.error.Error:
         raise UsageError(f"unknown --env {args.env!r}: not a registered Gymnasium id") from None
     hyperparams = load_hyperparams(args.algo, args.env, conf_file=args.conf_file)
-    hyperparams.update(_key_values(args.hyperparams))
+    hyperparams = convert_hyperparams({**hyperparams, **_key_values(args.hyperparams)})
     n_timesteps = int(args.n_timesteps if args.n_timesteps > 0 else hyperparams.pop("n_timesteps", 100_000))
     hyperparams.pop("n_timesteps", None)
     policy = hyperparams.pop("policy", "MlpPolicy")

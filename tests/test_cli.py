@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from sb3_maxent import SACD
+from sb3_maxent import SACD, EREReplayBuffer, MaxEntSAC
 from sb3_maxent.cli import main
 from sb3_maxent.zoo.hyperparams import ConfigError, load_hyperparams, parse_literal
 
@@ -62,6 +62,24 @@ def test_train_saves_and_evaluates(tmp_path, capsys):
     assert (tmp_path / "sacd" / "CartPole-v1_2" / "CartPole-v1.zip").is_file()
 
 
+def test_train_maxent_sac_with_ere_and_normalize(tmp_path):
+    args = ["train", "--algo", "maxent_sac", "--env", "Pendulum-v1", "-n", "200", "-f", str(tmp_path), "--seed", "1"]
+    overrides = [
+        "replay_buffer_class:EREReplayBuffer",
+        "replay_buffer_kwargs:dict(c_min=50)",
+        "learning_rate:lin_1e-3",
+        "learning_starts:100",
+        "normalize:dict(norm_obs=True,norm_reward=False)",
+        "policy_kwargs:dict(net_arch=[8])",
+    ]
+    assert main([*args, "--eval-episodes", "1", "--hyperparams", *overrides]) == 0
+    folder = tmp_path / "maxent_sac" / "Pendulum-v1_1"
+    assert (folder / "vecnormalize.pkl").is_file()
+    model = MaxEntSAC.load(folder / "Pendulum-v1.zip")
+    assert model.replay_buffer_class is EREReplayBuffer
+    assert model.lr_schedule(0.5) == pytest.approx(5e-4)
+
+
 @pytest.mark.parametrize(
     "extra, message",
     [
@@ -71,6 +89,7 @@ def test_train_saves_and_evaluates(tmp_path, capsys):
         (["--algo", "sacd", "--env", "CartPole-v1", "--hyperparams", "learning_rate"], "key:value"),
         (["--algo", "sacd", "--env", "CartPole-v1", "--hyperparams", "not_a_parameter:1"], "not_a_parameter"),
         (["--algo", "sacd", "--env", "CartPole-v1", "--conf-file", "missing.yml"], "no hyperparameter file"),
+        (["--algo", "sacd", "--env", "CartPole-v1", "--hyperparams", "replay_buffer_class:os.system"], "not one of"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(extra, message, tmp_path):

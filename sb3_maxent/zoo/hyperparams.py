@@ -117,12 +117,40 @@ def load_hyperparams(algo: str, env_id: str, conf_file: str | Path | None = None
         hyperparams = dict(configs["default"])
     else:
         raise ConfigError(f"{path} has no entry for {env_id!r} and no 'default' entry")
-    for key in ("policy_kwargs", "normalize"):  # rl_zoo3 writes both as Python strings
+    return convert_hyperparams(hyperparams)
+
+
+def _replay_buffer_classes() -> dict[str, type]:
+    from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
+
+    from sb3_maxent.common import buffers
+
+    classes = [ReplayBuffer, DictReplayBuffer]
+    classes += [buffers.EREReplayBuffer, buffers.PrioritizedReplayBuffer, buffers.PrioritizedEREReplayBuffer]
+    return {cls.__name__: cls for cls in classes}
+
+
+def convert_hyperparams(hyperparams: dict[str, Any]) -> dict[str, Any]:
+    """Turn values written as text (in a YAML file or on the command line) into constructor arguments.
+
+    - ``policy_kwargs`` / ``normalize`` strings: read by :func:`parse_literal` (rl_zoo3 writes them so),
+    - ``learning_rate`` strings: :func:`learning_rate_schedule`,
+    - ``replay_buffer_class``: a class name from an allow-list (SB3's and the package's buffers),
+    - whole floats for integer arguments (``1e5`` steps) become ints.
+    """
+    hyperparams = dict(hyperparams)
+    for key in ("policy_kwargs", "normalize"):
         if isinstance(hyperparams.get(key), str):
             hyperparams[key] = parse_literal(hyperparams[key])
     if isinstance(hyperparams.get("learning_rate"), str):
         hyperparams["learning_rate"] = learning_rate_schedule(hyperparams["learning_rate"])
-    for key in ("n_timesteps", "buffer_size", "learning_starts", "batch_size", "gradient_steps"):
+    if isinstance(hyperparams.get("replay_buffer_class"), str):
+        classes = _replay_buffer_classes()
+        name = hyperparams["replay_buffer_class"].rsplit(".", 1)[-1]
+        if name not in classes:
+            raise ConfigError(f"replay_buffer_class {name!r} is not one of {', '.join(sorted(classes))}")
+        hyperparams["replay_buffer_class"] = classes[name]
+    for key in ("n_timesteps", "buffer_size", "learning_starts", "batch_size", "gradient_steps", "n_envs"):
         if isinstance(hyperparams.get(key), float) and hyperparams[key].is_integer():
             hyperparams[key] = int(hyperparams[key])
     return hyperparams
