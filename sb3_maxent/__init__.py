@@ -1,5 +1,6 @@
 """Maximum-entropy reinforcement learning as drop-in Stable-Baselines3 classes."""
 
+from sb3_maxent import envs  # noqa: F401 (registers sb3_maxent/GridWorld-v0)
 from sb3_maxent.common.buffers import (
     EREReplayBuffer,
     PrioritizedEREReplayBuffer,

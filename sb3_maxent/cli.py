@@ -103,6 +103,30 @@ def train(args: argparse.Namespace) -> int:
     return 0
 
 
+def gridworld(args: argparse.Namespace) -> int:
+    from sb3_maxent.tabular.demo import TEMPERATURE_EXPERIMENTS, draw, summary_table, train_agent
+
+    common = dict(size=args.size, gamma=args.gamma, learning_rate=args.learning_rate, epsilon=args.epsilon)
+    try:
+        if args.experiment == "temperatures":
+            runs = [
+                train_agent("soft", episodes, args.seed, temperature=temperature, label=label, **common)
+                for label, temperature, episodes in TEMPERATURE_EXPERIMENTS
+            ]
+        else:
+            names = [name.strip() for name in args.agents.split(",") if name.strip()]
+            runs = [
+                train_agent(name, args.episodes, args.seed, temperature=args.temperature, **common) for name in names
+            ]
+    except (TypeError, ValueError) as error:
+        raise UsageError(str(error)) from None
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    draw(runs, args.out)
+    print(summary_table(runs))
+    print(f"Wrote {args.out}")
+    return 0
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sb3-maxent", description="Maximum-entropy RL with Stable-Baselines3")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -119,6 +143,24 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("-P", "--progress", action="store_true", help="show a progress bar")
     p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity")
     p.set_defaults(func=train)
+
+    p = commands.add_parser("gridworld", help="tabular demonstration of how entropy changes exploration")
+    p.add_argument("--agents", default="egreedy,softmax,soft", help="comma-separated: egreedy, softmax, soft")
+    p.add_argument("--temperature", default="0.05", help="tau of softmax/soft: a number or e.g. exp_0.5_0.005_0.5")
+    p.add_argument(
+        "--experiment",
+        choices=["temperatures"],
+        default=None,
+        help="instead of --agents: soft Q-learning at tau 0.05, 1.0 and annealed 0.5 -> 0.005",
+    )
+    p.add_argument("--episodes", type=int, default=500)
+    p.add_argument("--size", type=int, default=11, help="side of the grid")
+    p.add_argument("--gamma", type=float, default=0.9)
+    p.add_argument("--learning-rate", type=float, default=0.1)
+    p.add_argument("--epsilon", type=float, default=0.1, help="epsilon of the egreedy agent")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="gridworld.png", help="PNG file to write")
+    p.set_defaults(func=gridworld)
     return parser
 
 
