@@ -10,6 +10,7 @@ from sb3_maxent.common.buffers import (
 from sb3_maxent.common.temperature import Temperature
 from sb3_maxent.maxent_sac import MaxEntSAC
 from sb3_maxent.sacd import SACD
+from sb3_maxent.soft_dqn import SoftDQN
 from sb3_maxent.version import __version__
 
 __all__ = [
@@ -19,6 +20,7 @@ __all__ = [
     "PrioritizedEREReplayBuffer",
     "PrioritizedReplayBuffer",
     "ReplayProgressCallback",
+    "SoftDQN",
     "Temperature",
     "__version__",
 ]

@@ -18,7 +18,11 @@ from typing import Any
 from sb3_maxent.zoo.hyperparams import ConfigError, convert_hyperparams, load_hyperparams, parse_literal
 
 #: Zoo keys (as in rl_zoo3's ALGOS) of the package's algorithms.
-ALGOS: dict[str, str] = {"sacd": "sb3_maxent.SACD", "maxent_sac": "sb3_maxent.MaxEntSAC"}
+ALGOS: dict[str, str] = {
+    "sacd": "sb3_maxent.SACD",
+    "maxent_sac": "sb3_maxent.MaxEntSAC",
+    "soft_dqn": "sb3_maxent.SoftDQN",
+}
 
 
 class UsageError(Exception):

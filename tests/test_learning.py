@@ -49,3 +49,19 @@ def test_maxent_sac_solves_pendulum():
     callback = EvalCallback(eval_env, callback_on_new_best=stop, n_eval_episodes=10, eval_freq=2_000, verbose=0)
     model.learn(budget, callback=callback)
     assert callback.best_mean_reward >= -250, f"best mean return {callback.best_mean_reward}"
+
+
+@pytest.mark.slow
+def test_soft_dqn_solves_cartpole():
+    """From zoo_configs/soft_dqn.yml: mean return >= 475 over 10 deterministic episodes within 50k steps,
+    evaluated every 5k steps (seed 0 passed at 30k steps when the test was written)."""
+    from sb3_maxent import SoftDQN
+
+    hyperparams = load_hyperparams("soft_dqn", "CartPole-v1")
+    budget = hyperparams.pop("n_timesteps")
+    model = SoftDQN(hyperparams.pop("policy"), "CartPole-v1", seed=0, **hyperparams)
+    eval_env = Monitor(gym.make("CartPole-v1"))
+    stop = StopTrainingOnRewardThreshold(reward_threshold=475, verbose=0)
+    callback = EvalCallback(eval_env, callback_on_new_best=stop, n_eval_episodes=10, eval_freq=5_000, verbose=0)
+    model.learn(budget, callback=callback)
+    assert callback.best_mean_reward >= 475, f"best mean return {callback.best_mean_reward}"

@@ -9,23 +9,31 @@ from gymnasium import spaces
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import FakeImageEnv, SimpleMultiObsEnv
 
-from sb3_maxent import SACD
+from sb3_maxent import SACD, SoftDQN
 
-# Later algorithms of the package with a discrete action space join this list.
-MODEL_LIST = [SACD]
+# The package's algorithms for discrete action spaces; later ones join this list.
+MODEL_LIST = [SACD, SoftDQN]
+LEARNED_TEMPERATURE = [SACD]  # SoftDQN refuses ent_coef="auto" (tests/test_soft_dqn.py)
 SMALL = dict(buffer_size=250, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 
 
-@pytest.mark.parametrize("model_class", MODEL_LIST)
+TEMPERATURE_MODES = [
+    (0.1, 0.1, 0.1),
+    ("0.05", 0.05, 0.05),
+    ("auto", 0.5, 1.5),
+    ("auto_0.1", 0.05, 0.15),
+    ("lin_0.5_0.005", 0.005, 0.5),
+    ("exp_0.5_0.005_0.5", 0.005, 0.5),
+]
+
+
 @pytest.mark.parametrize(
-    "ent_coef, low, high",
+    "model_class, ent_coef, low, high",
     [
-        (0.1, 0.1, 0.1),
-        ("0.05", 0.05, 0.05),
-        ("auto", 0.5, 1.5),
-        ("auto_0.1", 0.05, 0.15),
-        ("lin_0.5_0.005", 0.005, 0.5),
-        ("exp_0.5_0.005_0.5", 0.005, 0.5),
+        (model_class, *mode)
+        for model_class in MODEL_LIST
+        for mode in TEMPERATURE_MODES
+        if model_class in LEARNED_TEMPERATURE or not str(mode[0]).startswith("auto")
     ],
 )
 def test_temperature_modes(model_class, ent_coef, low, high):
@@ -34,7 +42,7 @@ def test_temperature_modes(model_class, ent_coef, low, high):
     # train() runs last in each iteration of learn(), so its values are still in the logger
     values = model.logger.name_to_value
     assert low - 1e-6 <= values["train/ent_coef"] <= high + 1e-6
-    assert {"train/entropy", "train/target_entropy", "train/actor_loss", "train/critic_loss"} <= set(values)
+    assert {"train/ent_coef", "train/entropy", "train/target_entropy", "train/n_updates"} <= set(values)
     assert ("train/ent_coef_loss" in values) == str(ent_coef).startswith("auto")
     assert 0.0 <= values["train/entropy"] <= math.log(2) + 1e-6
 
@@ -47,7 +55,7 @@ def test_annealed_alpha_reaches_end_value(model_class):
     assert model.logger.name_to_value["train/ent_coef"] == pytest.approx(0.1)
 
 
-@pytest.mark.parametrize("model_class", MODEL_LIST)
+@pytest.mark.parametrize("model_class", [SACD])
 def test_annealed_target_entropy(model_class):
     model = model_class("MlpPolicy", "CartPole-v1", target_entropy_ratio="lin_0.9_0.1", seed=0, **SMALL)
     assert model.temperature.target_entropy(1.0) == pytest.approx(0.9 * math.log(2))
@@ -82,7 +90,7 @@ def test_policies(model_class, policy, env_fn, policy_kwargs):
     assert model.action_space.contains(int(action))
 
 
-@pytest.mark.parametrize("model_class", MODEL_LIST)
+@pytest.mark.parametrize("model_class", [SACD])
 @pytest.mark.parametrize("n_critics", [1, 3])
 @pytest.mark.parametrize("share_features_extractor", [False, True])
 def test_critics(model_class, n_critics, share_features_extractor):
@@ -98,7 +106,9 @@ def test_critics(model_class, n_critics, share_features_extractor):
 
 @pytest.mark.parametrize("model_class", MODEL_LIST)
 def test_hard_target_update_every_n_gradient_steps(model_class):
-    model = model_class("MlpPolicy", "CartPole-v1", tau=1.0, target_update_interval=10, **SMALL)
+    model = model_class(
+        "MlpPolicy", "CartPole-v1", tau=1.0, target_update_interval=10, train_freq=1, gradient_steps=1, **SMALL
+    )
     model.learn(59)  # 9 gradient steps after learning_starts=50: no copy yet
     critic, target = model.critic.state_dict(), model.critic_target.state_dict()
     assert any(not (critic[k] == target[k]).all() for k in critic)
@@ -175,16 +185,21 @@ def test_unsupported_action_spaces(model_class, action_space, message):
         model_class("MlpPolicy", Env())
 
 
-@pytest.mark.parametrize("model_class", MODEL_LIST)
 @pytest.mark.parametrize(
-    "kwargs, message",
+    "model_class, kwargs, message",
     [
-        (dict(ent_coef="auto_zero"), "auto_<initial value>"),
-        (dict(ent_coef="lin_0.5"), "lin_<start>_<end>"),
-        (dict(ent_coef=-1.0), "negative"),
-        (dict(target_entropy="high"), "target_entropy"),
-        (dict(target_entropy_ratio=1.5), r"\[0, 1\]"),
-        (dict(target_update_interval=0), "target_update_interval"),
+        *[
+            (model_class, kwargs, message)
+            for model_class in MODEL_LIST
+            for kwargs, message in [
+                (dict(ent_coef="lin_0.5"), "lin_<start>_<end>"),
+                (dict(ent_coef=-1.0), "negative"),
+                (dict(target_update_interval=0), "target_update_interval"),
+            ]
+        ],
+        (SACD, dict(ent_coef="auto_zero"), "auto_<initial value>"),
+        (SACD, dict(target_entropy="high"), "target_entropy"),
+        (SACD, dict(target_entropy_ratio=1.5), r"\[0, 1\]"),
     ],
 )
 def test_bad_arguments(model_class, kwargs, message):

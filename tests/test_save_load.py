@@ -5,10 +5,11 @@ import pytest
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 
-from sb3_maxent import SACD, MaxEntSAC
+from sb3_maxent import SACD, MaxEntSAC, SoftDQN
 
 # (algorithm, a small env with an action space it supports); later algorithms join this list
-MODEL_LIST = [(SACD, "CartPole-v1"), (MaxEntSAC, "Pendulum-v1")]
+MODEL_LIST = [(SACD, "CartPole-v1"), (MaxEntSAC, "Pendulum-v1"), (SoftDQN, "CartPole-v1")]
+LEARNED_TEMPERATURE = (SACD, MaxEntSAC)
 SMALL = dict(buffer_size=500, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 
 
@@ -16,8 +17,15 @@ def _params(model):
     return {k: v.clone() for k, v in model.policy.state_dict().items()}
 
 
-@pytest.mark.parametrize("model_class, env_id", MODEL_LIST)
-@pytest.mark.parametrize("ent_coef", ["auto_0.3", 0.2, "lin_0.5_0.05"])
+@pytest.mark.parametrize(
+    "model_class, env_id, ent_coef",
+    [
+        (model_class, env_id, ent_coef)
+        for model_class, env_id in MODEL_LIST
+        for ent_coef in ["auto_0.3", 0.2, "lin_0.5_0.05"]
+        if model_class in LEARNED_TEMPERATURE or ent_coef != "auto_0.3"
+    ],
+)
 def test_save_load(model_class, env_id, ent_coef, tmp_path):
     env = make_vec_env(env_id, n_envs=2, seed=0)
     model = model_class("MlpPolicy", env, ent_coef=ent_coef, seed=0, **SMALL)
@@ -42,10 +50,9 @@ def test_save_load(model_class, env_id, ent_coef, tmp_path):
         assert th.equal(saved_state["exp_avg"], loaded_state["exp_avg"])
         assert loaded.temperature.log_ent_coef.requires_grad
         assert loaded.temperature.optimizer.param_groups[0]["params"][0] is loaded.temperature.log_ent_coef
-    for name in ("actor", "critic"):
-        saved = getattr(model, name).optimizer.state_dict()["state"]
-        restored = getattr(loaded, name).optimizer.state_dict()["state"]
-        assert all(th.equal(saved[k]["exp_avg"], restored[k]["exp_avg"]) for k in saved)
+    for saved_optimizer, restored_optimizer in zip(model._optimizers(), loaded._optimizers(), strict=True):
+        saved, restored = saved_optimizer.state_dict()["state"], restored_optimizer.state_dict()["state"]
+        assert saved and all(th.equal(saved[k]["exp_avg"], restored[k]["exp_avg"]) for k in saved)
 
     # learning continues after load, and changes the parameters
     n_updates = loaded._n_updates

@@ -160,3 +160,48 @@ def actor_loss(log_prob: th.Tensor, q_values_pi: th.Tensor, ent_coef: th.Tensor 
     _check_shape("log_prob", log_prob, (q_values_pi.shape[0], 1))
     min_q = q_values_pi.min(dim=1, keepdim=True).values  # (B, 1)
     return (ent_coef * log_prob - min_q).mean()
+
+
+def soft_q_target(
+    rewards: th.Tensor,
+    dones: th.Tensor,
+    discounts: th.Tensor | float,
+    next_q_values_target: th.Tensor,
+    ent_coef: th.Tensor | float,
+) -> th.Tensor:
+    """Soft Q-learning target (Haarnoja et al. 2017, arXiv 1702.08165, eqs. 2-3, discrete actions).
+
+    ``y = r + gamma (1 - d) Vbar(s')`` with the soft value ``Vbar(s') = alpha log sum_a exp(Qbar(s', a) / alpha)``,
+    computed with ``logsumexp`` (no overflow for large ``Q / alpha``).
+
+    :param rewards: (B, 1)
+    :param dones: (B, 1) termination flags
+    :param discounts: gamma, or (B, 1) per-sample discounts of n-step returns
+    :param next_q_values_target: (B, A) target network at s'
+    :param ent_coef: alpha > 0
+    :return: (B, 1)
+    """
+    batch_size = rewards.shape[0]
+    _check_shape("dones", dones, (batch_size, 1))
+    if next_q_values_target.dim() != 2 or next_q_values_target.shape[0] != batch_size:
+        raise ValueError(f"next_q_values_target has shape {tuple(next_q_values_target.shape)}, expected (B, A)")
+    next_v = ent_coef * th.logsumexp(next_q_values_target / ent_coef, dim=1, keepdim=True)  # (B, 1)
+    return rewards + (1.0 - dones) * discounts * next_v
+
+
+def huber_td_loss(
+    current_q_values: th.Tensor, target_q_values: th.Tensor, weights: th.Tensor | None = None
+) -> tuple[th.Tensor, th.Tensor]:
+    """Huber (smooth L1) TD loss as SB3's DQN, optionally weighted per sample (prioritized replay).
+
+    :param current_q_values: (B, 1) Q(s, a) of the stored actions
+    :param target_q_values: (B, 1) targets, without gradient
+    :param weights: optional (B, 1) importance weights
+    :return: the scalar loss and the TD errors (B, 1), detached
+    """
+    _check_shape("current_q_values", current_q_values, (target_q_values.shape[0], 1))
+    losses = th.nn.functional.smooth_l1_loss(current_q_values, target_q_values.detach(), reduction="none")
+    if weights is not None:
+        _check_shape("weights", weights, target_q_values.shape)
+        losses = losses * weights
+    return losses.mean(), (current_q_values - target_q_values).detach()

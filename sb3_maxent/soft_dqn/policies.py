@@ -1,0 +1,45 @@
+"""Policies of soft DQN: SB3's DQN networks acting with the Boltzmann policy softmax(Q / alpha)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch as th
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, NatureCNN
+from stable_baselines3.common.type_aliases import PyTorchObs
+from stable_baselines3.dqn.policies import DQNPolicy
+
+
+class SoftDQNPolicy(DQNPolicy):
+    """SB3's ``DQNPolicy`` whose stochastic action is drawn from ``pi(a|s) = softmax(Q(s, .) / alpha)``.
+
+    ``temperature`` (alpha) is set by :class:`~sb3_maxent.SoftDQN` as training progresses;
+    ``predict(deterministic=True)`` is the argmax of Q, as in DQN.
+    """
+
+    temperature: float = 1.0
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
+        q_values = self.q_net(observation)
+        if deterministic:
+            return q_values.argmax(dim=1).reshape(-1)
+        return th.distributions.Categorical(logits=q_values / self.temperature).sample()
+
+
+MlpPolicy = SoftDQNPolicy
+
+
+class CnnPolicy(SoftDQNPolicy):
+    """:class:`SoftDQNPolicy` with a ``NatureCNN`` features extractor, for image observations."""
+
+    def __init__(self, *args: Any, features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN, **kwargs: Any):
+        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+
+
+class MultiInputPolicy(SoftDQNPolicy):
+    """:class:`SoftDQNPolicy` with a ``CombinedExtractor``, for ``Dict`` observations."""
+
+    def __init__(
+        self, *args: Any, features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor, **kwargs: Any
+    ):
+        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)

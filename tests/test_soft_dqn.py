@@ -1,0 +1,61 @@
+"""SoftDQN: the soft target by hand, the Boltzmann policy, the temperature rules."""
+
+import math
+
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_maxent import SoftDQN
+from sb3_maxent.common.losses import huber_td_loss, soft_q_target
+
+SMALL = dict(buffer_size=500, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
+
+
+def test_soft_q_target_by_hand():
+    # Qbar(s') = (1, 3), alpha = 0.5: V = 0.5 log(e^2 + e^6); y = r + gamma V
+    next_q = th.tensor([[1.0, 3.0], [1.0, 3.0]])
+    target = soft_q_target(th.tensor([[1.0], [1.0]]), th.tensor([[0.0], [1.0]]), 0.9, next_q, 0.5)
+    v = 0.5 * math.log(math.exp(2) + math.exp(6))
+    assert target.flatten().tolist() == pytest.approx([1.0 + 0.9 * v, 1.0])
+    # a small alpha approaches max_a Q (Q-learning); no overflow at Q / alpha = 3e4
+    assert soft_q_target(th.zeros(1, 1), th.zeros(1, 1), 1.0, next_q[:1], 1e-4).item() == pytest.approx(3.0)
+    with pytest.raises(ValueError):
+        soft_q_target(th.zeros(2, 1), th.zeros(2, 1), 0.9, th.zeros(2, 2, 1), 0.5)
+
+
+def test_huber_td_loss_by_hand():
+    current = th.tensor([[0.5], [3.0]], requires_grad=True)
+    target = th.tensor([[0.0], [0.0]])
+    loss, td = huber_td_loss(current, target)
+    # smooth L1: 0.5 * 0.5^2 = 0.125 (|x| < 1); 3 - 0.5 = 2.5 -> mean 1.3125
+    assert loss.item() == pytest.approx(1.3125)
+    assert td.flatten().tolist() == [0.5, 3.0]
+    weighted, _ = huber_td_loss(current, target, th.tensor([[2.0], [0.0]]))
+    assert weighted.item() == pytest.approx(0.125)
+
+
+def test_boltzmann_actions_follow_softmax_of_q():
+    model = SoftDQN("MlpPolicy", "CartPole-v1", ent_coef=0.5, seed=0, **SMALL)
+    observation = np.zeros(4, dtype=np.float32)
+    with th.no_grad():
+        q_values = model.q_net(model.policy.obs_to_tensor(observation)[0])[0]
+    expected = th.softmax(q_values / 0.5, dim=0).numpy()
+    th.manual_seed(0)
+    actions = np.array([model.predict(observation, deterministic=False)[0] for _ in range(4000)])
+    assert np.mean(actions == 1) == pytest.approx(expected[1], abs=0.03)
+    assert model.predict(observation, deterministic=True)[0] == int(q_values.argmax())
+
+
+def test_policy_temperature_follows_the_annealing():
+    model = SoftDQN("MlpPolicy", "CartPole-v1", ent_coef="lin_1_0.1_0.5", train_freq=1, seed=0, **SMALL)
+    assert model.policy.temperature == pytest.approx(1.0)
+    model.learn(200)
+    assert model.policy.temperature == pytest.approx(0.1)
+    assert model.logger.name_to_value["train/ent_coef"] == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize("ent_coef, message", [("auto", "does not learn its temperature"), (0.0, "temperature > 0")])
+def test_refused_temperatures(ent_coef, message):
+    with pytest.raises(ValueError, match=message):
+        SoftDQN("MlpPolicy", "CartPole-v1", ent_coef=ent_coef)

@@ -1,0 +1,55 @@
+# Soft DQN (sb3_maxent.SoftDQN). One key per env id, plus default.
+# Starting points from rl_zoo3's DQN values for the same env, with a Boltzmann temperature instead of
+# epsilon-greedy. target_update_interval counts gradient steps here (env steps in SB3's DQN).
+# Values marked "measured" were run by the project; the rest are not tuned.
+
+default:
+  n_timesteps: !!float 1e5
+  policy: MlpPolicy
+  ent_coef: exp_1_0.01_0.5
+
+# measured: tests/test_learning.py reaches >= 475 (10 deterministic episodes) at 30k steps, seed 0
+CartPole-v1:
+  n_timesteps: !!float 5e4
+  policy: MlpPolicy
+  learning_rate: !!float 2.3e-3
+  batch_size: 64
+  buffer_size: 100000
+  learning_starts: 1000
+  gamma: 0.99
+  target_update_interval: 128  # once per block of 128 gradient steps, as DQN's 10 env steps in effect
+  train_freq: 256
+  gradient_steps: 128
+  ent_coef: exp_1_0.01_0.5
+  policy_kwargs: {net_arch: [256, 256]}
+
+Acrobot-v1: &classic
+  n_timesteps: !!float 1e5
+  policy: MlpPolicy
+  learning_rate: !!float 6.3e-4
+  batch_size: 128
+  buffer_size: 50000
+  learning_starts: 0
+  gamma: 0.99
+  target_update_interval: 250
+  train_freq: 4
+  gradient_steps: -1
+  ent_coef: exp_1_0.01_0.5
+  policy_kwargs: {net_arch: [256, 256]}
+
+LunarLander-v3:
+  <<: *classic
+
+MountainCar-v0:
+  n_timesteps: !!float 1.2e5
+  policy: MlpPolicy
+  learning_rate: !!float 4e-3
+  batch_size: 128
+  buffer_size: 10000
+  learning_starts: 1000
+  gamma: 0.98
+  target_update_interval: 300
+  train_freq: 16
+  gradient_steps: 8
+  ent_coef: exp_1_0.01_0.5
+  policy_kwargs: {net_arch: [256, 256]}
