@@ -29,6 +29,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--envs", nargs="+", default=list(BUDGETS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--algos", nargs="+", default=["SACD", "DQN"], choices=["SACD", "DQN"])
     parser.add_argument("--out", type=Path, default=Path("docs/results/sacd_vs_dqn"))
     parser.add_argument("--table", action="store_true", help="only print the table of the CSVs in --out")
     args = parser.parse_args()
@@ -40,6 +41,8 @@ def main() -> None:
     for env_id in args.envs:
         for seed in args.seeds:
             for name, algo_class, config in (("SACD", SACD, None), ("DQN", DQN, DQN_CONFIG)):
+                if name not in args.algos:
+                    continue
                 hyperparams = load_hyperparams(name.lower(), env_id, conf_file=config)
                 hyperparams["n_timesteps"] = BUDGETS[env_id]
                 result = run_once(name, algo_class, env_id, hyperparams, seed)
@@ -49,7 +52,7 @@ def main() -> None:
                     f"({result.steps_per_second:.0f} steps/s)",
                     flush=True,
                 )
-            write_csv(results, args.out / f"results_{'_'.join(args.envs)}.csv")
+            write_csv(results, args.out / f"results_{'_'.join(args.envs)}_{'_'.join(args.algos)}.csv")
     print(summary_table(results))
 
 
