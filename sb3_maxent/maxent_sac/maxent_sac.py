@@ -13,6 +13,7 @@ from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
 from stable_baselines3.sac.policies import Actor, CnnPolicy, MlpPolicy, MultiInputPolicy, SACPolicy
 
+from sb3_maxent.common.exploration import oac_shifted_mean, q_upper_bound
 from sb3_maxent.common.losses import actor_loss, critic_loss, soft_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
 
@@ -68,6 +69,10 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
     :param use_sde: generalized State-Dependent Exploration instead of independent Gaussian noise
     :param sde_sample_freq: sample a new gSDE noise matrix every n steps (-1: once per rollout)
     :param use_sde_at_warmup: use gSDE instead of uniform sampling before learning starts
+    :param exploration: ``None`` (sample the policy) or ``"oac"``: collect data with Optimistic Actor-Critic's
+        exploration policy (Ciosek et al. 2019); evaluation and ``predict`` are unchanged
+    :param oac_beta_ub: OAC's optimism beta_UB (the paper's MuJoCo value by default)
+    :param oac_delta: OAC's KL radius delta of the mean shift (the paper's MuJoCo value by default)
     :param stats_window_size: window size for the rollout logging, in episodes
     :param tensorboard_log: the log location for TensorBoard (if None, no logging)
     :param policy_kwargs: additional arguments for the policy on creation
@@ -110,6 +115,9 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         use_sde: bool = False,
         sde_sample_freq: int = -1,
         use_sde_at_warmup: bool = False,
+        exploration: str | None = None,
+        oac_beta_ub: float = 4.66,
+        oac_delta: float = 23.53,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -149,8 +157,20 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
             support_multi_env=True,
             supported_action_spaces=None,  # checked in _check_action_space, with a message saying what to use
         )
+        if exploration not in (None, "oac"):
+            raise ValueError(f"exploration={exploration!r}: use None (sample the policy) or 'oac'")
+        if exploration == "oac" and use_sde:
+            raise ValueError("exploration='oac' shifts the Gaussian's mean; it does not combine with use_sde=True")
+        if exploration == "oac" and (oac_delta < 0 or oac_beta_ub < 0):
+            raise ValueError(f"oac_beta_ub and oac_delta must be >= 0, got {oac_beta_ub} and {oac_delta}")
+        self.exploration, self.oac_beta_ub, self.oac_delta = exploration, oac_beta_ub, oac_delta
         if _init_setup_model:
             self._setup_model()
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        if self.exploration == "oac" and self.critic.n_critics < 2:
+            raise ValueError("exploration='oac' needs at least two critics for its upper bound (n_critics >= 2)")
 
     def _check_action_space(self, action_space: spaces.Space) -> None:
         check_bounded_box_action_space(action_space, "MaxEntSAC")
@@ -158,6 +178,30 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
     def _default_target_entropy(self) -> float:
         """``-dim(A)`` (Haarnoja et al. 2019, section 5), SB3's heuristic."""
         return -float(np.prod(self.action_space.shape))  # type: ignore[arg-type]
+
+    def _oac_actions(self, observations: th.Tensor) -> th.Tensor:
+        """Squashed exploration actions of OAC: a sample of N(mu_E, Sigma) through tanh, shape (B, D)."""
+        with th.no_grad():
+            mean, log_std, _ = self.actor.get_action_dist_params(observations)
+        pre_tanh_mean = mean.detach().requires_grad_(True)
+        q_values = self._q_values(self.critic, observations, th.tanh(pre_tanh_mean))
+        bound = q_upper_bound(q_values, self.oac_beta_ub)
+        (grad,) = th.autograd.grad(bound.sum(), pre_tanh_mean)  # no parameter receives a gradient
+        std = log_std.exp()
+        shifted = oac_shifted_mean(pre_tanh_mean.detach(), std, grad, self.oac_delta)
+        return th.tanh(shifted + std * th.randn_like(std))
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Collection actions: OAC's exploration policy after the warm-up when ``exploration="oac"``."""
+        if self.exploration != "oac" or self.num_timesteps < learning_starts:
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+        observations, _ = self.policy.obs_to_tensor(self._last_obs)
+        scaled_action = self._oac_actions(observations).cpu().numpy()  # tanh output: already in [-1, 1]
+        if action_noise is not None:
+            scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
+        return self.policy.unscale_action(scaled_action), scaled_action
 
     def _q_values(self, critic: ContinuousCritic, observations: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """All critics at (s, a), shape (B, n_critics)."""
