@@ -14,17 +14,13 @@ def _check_shape(name: str, tensor: th.Tensor, shape: tuple[int, ...]) -> None:
         raise ValueError(f"{name} has shape {tuple(tensor.shape)}, expected {shape}")
 
 
-def categorical_entropy(probs: th.Tensor, log_probs: th.Tensor) -> th.Tensor:
-    """Shannon entropy of categorical policies, ``H = -sum_a pi(a) log pi(a)``.
-
-    ``log_probs`` must come from ``log_softmax`` (finite even where ``probs`` is 0), so that
-    ``0 * log 0`` contributes 0 and not NaN.
-
-    :param probs: (B, A)
-    :param log_probs: (B, A)
-    :return: (B,)
-    """
-    return -(probs * log_probs).sum(dim=-1)
+def _sampled_min_q(q_values: th.Tensor, batch_size: int, name: str) -> th.Tensor:
+    """``mean_j min_i Q_i(s, a_j)`` from (B, N) (one action per state) or (M, B, N) (M actions), as (B, 1)."""
+    if q_values.dim() == 2:
+        q_values = q_values.unsqueeze(0)
+    if q_values.dim() != 3 or q_values.shape[1] != batch_size:
+        raise ValueError(f"{name} has shape {tuple(q_values.shape)}, expected (B, n_critics) or (M, B, n_critics)")
+    return q_values.min(dim=2).values.mean(dim=0).unsqueeze(-1)
 
 
 def discrete_soft_target(
@@ -32,36 +28,39 @@ def discrete_soft_target(
     dones: th.Tensor,
     discounts: th.Tensor | float,
     next_probs: th.Tensor,
-    next_log_probs: th.Tensor,
     next_q_values_target: th.Tensor,
+    next_entropy: th.Tensor,
     ent_coef: th.Tensor | float,
 ) -> th.Tensor:
     """Soft TD target of discrete SAC (Christodoulou 2019, arXiv 1910.07207, eqs. 9-10 with twin critics).
 
-    ``y = r + gamma (1 - d) sum_a pi(a|s') [min_i Qbar_i(s', a) - alpha log pi(a|s')]``
+    ``y = r + gamma (1 - d) [sum_a pi(a|s') min_i Qbar_i(s', a) + alpha H(pi(.|s'))]``
 
-    The expectation over next actions is an exact sum over the categorical policy, not a sample.
+    With the Shannon entropy this is the paper's ``sum_a pi(a|s') [min_i Qbar_i(s', a) - alpha log pi(a|s')]``;
+    other measures (Chen & Peng 2019) enter through ``next_entropy``. The expectation over next actions is an
+    exact sum over the categorical policy, not a sample.
 
     :param rewards: (B, 1)
     :param dones: (B, 1) termination flags (truncations are already 0 in SB3's buffers)
     :param discounts: gamma, or (B, 1) per-sample discounts of n-step returns
     :param next_probs: (B, A) ``pi(.|s')``
-    :param next_log_probs: (B, A) ``log pi(.|s')`` from log_softmax
     :param next_q_values_target: (B, N, A) target critics at s'
+    :param next_entropy: (B,) entropy of ``pi(.|s')`` (:mod:`sb3_maxent.common.entropies`)
     :param ent_coef: alpha, a float or a (1,) tensor
     :return: (B, 1)
     """
     batch_size, n_actions = next_probs.shape
     _check_shape("rewards", rewards, (batch_size, 1))
     _check_shape("dones", dones, (batch_size, 1))
+    _check_shape("next_entropy", next_entropy, (batch_size,))
     if next_q_values_target.dim() != 3 or next_q_values_target.shape[::2] != (batch_size, n_actions):
         raise ValueError(
             f"next_q_values_target has shape {tuple(next_q_values_target.shape)}, "
             f"expected ({batch_size}, n_critics, {n_actions})"
         )
     min_next_q = next_q_values_target.min(dim=1).values  # (B, A)
-    next_v = (next_probs * (min_next_q - ent_coef * next_log_probs)).sum(dim=-1, keepdim=True)  # (B, 1)
-    return rewards + (1.0 - dones) * discounts * next_v
+    next_v = (next_probs * min_next_q).sum(dim=-1) + ent_coef * next_entropy  # (B,)
+    return rewards + (1.0 - dones) * discounts * next_v.unsqueeze(-1)
 
 
 def critic_loss(
@@ -93,18 +92,18 @@ def critic_loss(
 
 
 def discrete_actor_loss(
-    probs: th.Tensor, log_probs: th.Tensor, q_values: th.Tensor, ent_coef: th.Tensor | float
+    probs: th.Tensor, q_values: th.Tensor, entropy: th.Tensor, ent_coef: th.Tensor | float
 ) -> th.Tensor:
-    """Policy loss of discrete SAC (Christodoulou 2019, eq. 12).
+    """Policy loss of discrete SAC (Christodoulou 2019, eq. 12): ``J_pi = mean_s [-sum_a pi(a|s) min_i Q_i(s, a)
+    - alpha H(pi(.|s))]``.
 
-    ``J_pi = mean_s sum_a pi(a|s) [alpha log pi(a|s) - min_i Q_i(s, a)]``
+    With the Shannon entropy this is the paper's ``sum_a pi(a|s) [alpha log pi(a|s) - min_i Q_i(s, a)]``.
+    The value term is summed over actions, not averaged (averaging would scale it by ``1/A``). The critics
+    are detached: only the policy receives this gradient.
 
-    Summed over actions, not averaged (averaging would scale the loss by ``1/A``). The critics are
-    detached: only the policy receives this gradient.
-
-    :param probs: (B, A)
-    :param log_probs: (B, A) from log_softmax
+    :param probs: (B, A), differentiable in the policy's parameters
     :param q_values: (B, N, A) critics at s
+    :param entropy: (B,) entropy of ``pi(.|s)``, differentiable in the policy's parameters
     :param ent_coef: alpha
     :return: scalar loss
     """
@@ -112,8 +111,9 @@ def discrete_actor_loss(
         raise ValueError(
             f"q_values {tuple(q_values.shape)} must be (B, n_critics, A) with (B, A) = {tuple(probs.shape)}"
         )
+    _check_shape("entropy", entropy, (probs.shape[0],))
     min_q = q_values.detach().min(dim=1).values  # (B, A)
-    return (probs * (ent_coef * log_probs - min_q)).sum(dim=-1).mean()
+    return (-(probs * min_q).sum(dim=-1) - ent_coef * entropy).mean()
 
 
 def soft_target(
@@ -121,45 +121,46 @@ def soft_target(
     dones: th.Tensor,
     discounts: th.Tensor | float,
     next_q_values_target: th.Tensor,
-    next_log_prob: th.Tensor,
+    next_entropy: th.Tensor,
     ent_coef: th.Tensor | float,
 ) -> th.Tensor:
-    """Soft TD target with a sampled next action (Haarnoja 2018, arXiv 1801.01290, eqs. 3 and 5).
+    """Soft TD target with sampled next actions (Haarnoja 2018, arXiv 1801.01290, eqs. 3 and 5).
 
-    ``y = r + gamma (1 - d) [min_i Qbar_i(s', a') - alpha log pi(a'|s')]``, ``a' ~ pi(.|s')``, with the
-    minimum over target critics of clipped double Q-learning (Fujimoto 2018), as SB3's SAC.
+    ``y = r + gamma (1 - d) [mean_j min_i Qbar_i(s', a'_j) + alpha H(s')]``, ``a'_j ~ pi(.|s')``, with the
+    minimum over target critics of clipped double Q-learning (Fujimoto 2018), as SB3's SAC. With one sample
+    and the Shannon estimate ``H = -log pi(a'|s')`` this is SB3's ``min_i Qbar_i(s', a') - alpha log pi(a'|s')``.
 
     :param rewards: (B, 1)
     :param dones: (B, 1) termination flags
     :param discounts: gamma, or (B, 1) per-sample discounts of n-step returns
-    :param next_q_values_target: (B, N) target critics at (s', a')
-    :param next_log_prob: (B, 1) ``log pi(a'|s')``
+    :param next_q_values_target: (B, N) target critics at (s', a'), or (M, B, N) for M sampled actions
+    :param next_entropy: (B, 1) entropy estimate at s' (:mod:`sb3_maxent.common.entropies`)
     :param ent_coef: alpha
     :return: (B, 1)
     """
     batch_size = rewards.shape[0]
-    for name, tensor in (("rewards", rewards), ("dones", dones), ("next_log_prob", next_log_prob)):
+    for name, tensor in (("dones", dones), ("next_entropy", next_entropy)):
         _check_shape(name, tensor, (batch_size, 1))
-    if next_q_values_target.dim() != 2 or next_q_values_target.shape[0] != batch_size:
-        raise ValueError(f"next_q_values_target has shape {tuple(next_q_values_target.shape)}, expected (B, n_critics)")
-    min_next_q = next_q_values_target.min(dim=1, keepdim=True).values  # (B, 1)
-    return rewards + (1.0 - dones) * discounts * (min_next_q - ent_coef * next_log_prob)
+    min_next_q = _sampled_min_q(next_q_values_target, batch_size, "next_q_values_target")  # (B, 1)
+    return rewards + (1.0 - dones) * discounts * (min_next_q + ent_coef * next_entropy)
 
 
-def actor_loss(log_prob: th.Tensor, q_values_pi: th.Tensor, ent_coef: th.Tensor | float) -> th.Tensor:
+def actor_loss(q_values_pi: th.Tensor, entropy: th.Tensor, ent_coef: th.Tensor | float) -> th.Tensor:
     """Reparameterised policy loss of SAC (Haarnoja 2018, eq. 12, min over critics as SB3).
 
-    ``J_pi = mean_s [alpha log pi(a~|s) - min_i Q_i(s, a~)]``, ``a~ = f(eps; s)`` differentiable in the
-    policy's parameters; the critics' parameters receive no update from it (only their input does).
+    ``J_pi = mean_s [-mean_j min_i Q_i(s, a~_j) - alpha H(s)]``, ``a~_j = f(eps_j; s)`` differentiable in the
+    policy's parameters; with one sample and ``H = -log pi(a~|s)`` this is SB3's
+    ``mean(alpha log pi(a~|s) - min_i Q_i(s, a~))``. The critics' parameters are not updated by it.
 
-    :param log_prob: (B, 1) ``log pi(a~|s)``
-    :param q_values_pi: (B, N) critics at (s, a~)
+    :param q_values_pi: (B, N) critics at (s, a~), or (M, B, N) for M sampled actions
+    :param entropy: (B, 1) entropy estimate at s, differentiable in the policy's parameters
     :param ent_coef: alpha
     :return: scalar loss
     """
-    _check_shape("log_prob", log_prob, (q_values_pi.shape[0], 1))
-    min_q = q_values_pi.min(dim=1, keepdim=True).values  # (B, 1)
-    return (ent_coef * log_prob - min_q).mean()
+    batch_size = entropy.shape[0]
+    _check_shape("entropy", entropy, (batch_size, 1))
+    min_q = _sampled_min_q(q_values_pi, batch_size, "q_values_pi")  # (B, 1)
+    return (-min_q - ent_coef * entropy).mean()
 
 
 def soft_q_target(

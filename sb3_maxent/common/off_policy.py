@@ -14,6 +14,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 
 from sb3_maxent.common.buffers import PrioritizedReplayBufferSamples, ProgressAwareReplayBuffer
+from sb3_maxent.common.entropies import EntropyMeasure, make_entropy_measure
 from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
 from sb3_maxent.common.temperature import Temperature, check_ent_coef
 
@@ -39,10 +40,15 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
     :param target_entropy: target entropy of the automatic mode: ``"auto"`` (the algorithm's heuristic),
         a float, or an annealing string such as ``"lin_0.6_0.1"``
     :param target_update_interval: update the target networks every this many gradient steps
+    :param entropy: the entropy measure, ``"shannon"``, ``"tsallis"`` or ``"renyi"``
+        (:mod:`sb3_maxent.common.entropies`)
+    :param entropic_index: Tsallis' q (``entropy="tsallis"``)
+    :param order: Rényi's order beta (``entropy="renyi"``)
     :param kwargs: everything else goes to SB3's ``OffPolicyAlgorithm``
     """
 
     temperature: Temperature
+    entropy_measure: EntropyMeasure
 
     def __init__(
         self,
@@ -52,9 +58,13 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         ent_coef: float | str = "auto",
         target_entropy: float | str = "auto",
         target_update_interval: int = 1,
+        entropy: str = "shannon",
+        entropic_index: float = 1.5,
+        order: float = 2.0,
         **kwargs: Any,
     ):
         check_ent_coef(ent_coef)
+        make_entropy_measure(entropy, entropic_index, order)  # fails early on a bad measure
         if not (isinstance(target_entropy, str) and target_entropy == "auto"):
             parse_annealed(target_entropy, "target_entropy")
         if int(target_update_interval) < 1:
@@ -77,6 +87,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         self.ent_coef = ent_coef
         self.target_entropy = target_entropy
         self.target_update_interval = int(target_update_interval)
+        self.entropy, self.entropic_index, self.order = entropy, entropic_index, order
 
     # -- hooks for subclasses ---------------------------------------------------------------------
     def _default_target_entropy(self) -> float | str | AnnealedValue:
@@ -89,6 +100,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
     # -- shared machinery -------------------------------------------------------------------------
     def _setup_model(self) -> None:
         self._check_action_space(self.action_space)  # again: load() builds the model without an env
+        self.entropy_measure = make_entropy_measure(self.entropy, self.entropic_index, self.order)
         super()._setup_model()
         self._create_aliases()
         self._batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
@@ -187,6 +199,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             "critic",
             "critic_target",
             "temperature",
+            "entropy_measure",
             "_batch_norm_stats",
             "_batch_norm_stats_target",
         ]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -10,9 +11,10 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, ReplayBufferSamples, Schedule
 from stable_baselines3.sac.policies import Actor, CnnPolicy, MlpPolicy, MultiInputPolicy, SACPolicy
 
+from sb3_maxent.common.entropies import EntropyMeasure, gaussian_entropy
 from sb3_maxent.common.exploration import oac_shifted_mean, q_upper_bound
 from sb3_maxent.common.losses import actor_loss, critic_loss, soft_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
@@ -31,6 +33,17 @@ def check_bounded_box_action_space(action_space: spaces.Space, algo: str) -> Non
             f"{algo} squashes actions into the Box bounds, but {action_space} is unbounded: give the action "
             "space finite low/high (e.g. wrap the env with gymnasium.wrappers.ClipAction on a bounded space)."
         )
+
+
+def continuous_target_entropy(action_dim: int, measure: EntropyMeasure) -> float:
+    """Target entropy for ``action_dim`` continuous actions: ``-action_dim`` for Shannon (SB3's heuristic), and
+    for Tsallis and Rényi the value of the same measure for ``N(0, sigma^2 I)`` with ``sigma`` chosen so that its
+    Shannon entropy is ``-action_dim`` (``log(2 pi e sigma^2) = -2``). The tanh squashing is ignored, as in the
+    Shannon heuristic."""
+    if measure.is_shannon:
+        return -float(action_dim)
+    std = math.sqrt(math.exp(-2.0) / (2.0 * math.pi * math.e))
+    return gaussian_entropy(std, action_dim, measure)
 
 
 class MaxEntSAC(MaxEntOffPolicyAlgorithm):
@@ -73,6 +86,12 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         exploration policy (Ciosek et al. 2019); evaluation and ``predict`` are unchanged
     :param oac_beta_ub: OAC's optimism beta_UB (the paper's MuJoCo value by default)
     :param oac_delta: OAC's KL radius delta of the mean shift (the paper's MuJoCo value by default)
+    :param entropy: the entropy measure: ``"shannon"`` (default), ``"tsallis"`` or ``"renyi"``, estimated from
+        ``n_entropy_samples`` reparameterised actions per state (:mod:`sb3_maxent.common.entropies`)
+    :param entropic_index: Tsallis' q (``entropy="tsallis"``)
+    :param order: Rényi's order beta (``entropy="renyi"``, needs ``n_entropy_samples >= 2``)
+    :param n_entropy_samples: actions sampled per state for the entropy estimate and the expected Q-value
+        (1, SB3's, by default)
     :param stats_window_size: window size for the rollout logging, in episodes
     :param tensorboard_log: the log location for TensorBoard (if None, no logging)
     :param policy_kwargs: additional arguments for the policy on creation
@@ -118,6 +137,10 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         exploration: str | None = None,
         oac_beta_ub: float = 4.66,
         oac_delta: float = 23.53,
+        entropy: str = "shannon",
+        entropic_index: float = 1.5,
+        order: float = 2.0,
+        n_entropy_samples: int = 1,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -145,6 +168,9 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
             ent_coef=ent_coef,
             target_entropy=target_entropy,
             target_update_interval=target_update_interval,
+            entropy=entropy,
+            entropic_index=entropic_index,
+            order=order,
             policy_kwargs=policy_kwargs,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
@@ -164,6 +190,14 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         if exploration == "oac" and (oac_delta < 0 or oac_beta_ub < 0):
             raise ValueError(f"oac_beta_ub and oac_delta must be >= 0, got {oac_beta_ub} and {oac_delta}")
         self.exploration, self.oac_beta_ub, self.oac_delta = exploration, oac_beta_ub, oac_delta
+        if int(n_entropy_samples) < 1:
+            raise ValueError(f"n_entropy_samples must be >= 1, got {n_entropy_samples}")
+        if str(entropy).lower() == "renyi" and int(n_entropy_samples) < 2 and abs(order - 1.0) > 1e-4:
+            raise ValueError(
+                "entropy='renyi' needs n_entropy_samples >= 2: from one sample its estimate "
+                "log(pi^(beta-1)) / (1 - beta) is -log pi, the Shannon estimate. Pass e.g. n_entropy_samples=8."
+            )
+        self.n_entropy_samples = int(n_entropy_samples)
         if _init_setup_model:
             self._setup_model()
 
@@ -176,8 +210,9 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         check_bounded_box_action_space(action_space, "MaxEntSAC")
 
     def _default_target_entropy(self) -> float:
-        """``-dim(A)`` (Haarnoja et al. 2019, section 5), SB3's heuristic."""
-        return -float(np.prod(self.action_space.shape))  # type: ignore[arg-type]
+        """``-dim(A)`` for Shannon (Haarnoja et al. 2019, section 5), SB3's heuristic; for the other measures, their
+        value for the Gaussian whose Shannon entropy is ``-dim(A)`` (:func:`continuous_target_entropy`)."""
+        return continuous_target_entropy(int(np.prod(self.action_space.shape)), self.entropy_measure)  # type: ignore[arg-type]
 
     def _oac_actions(self, observations: th.Tensor) -> th.Tensor:
         """Squashed exploration actions of OAC: a sample of N(mu_E, Sigma) through tanh, shape (B, D)."""
@@ -207,25 +242,42 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         """All critics at (s, a), shape (B, n_critics)."""
         return th.cat(critic(observations, actions), dim=1)
 
+    def _repeat(self, observations: PyTorchObs) -> PyTorchObs:
+        """The batch stacked ``n_entropy_samples`` times, sample j's copy in rows ``j * B .. (j + 1) * B``."""
+        m = self.n_entropy_samples
+        if m == 1:
+            return observations
+        if isinstance(observations, dict):
+            return {key: th.cat([value] * m) for key, value in observations.items()}
+        return th.cat([observations] * m)
+
+    def _sample_policy(self, observations: PyTorchObs) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """``n_entropy_samples`` reparameterised actions per state: actions (M*B, D), log pi (M, B), H (B, 1)."""
+        actions, log_prob = self.actor.action_log_prob(self._repeat(observations))
+        log_prob = log_prob.reshape(self.n_entropy_samples, -1)  # (M, B)
+        return actions, log_prob, self.entropy_measure.sampled(log_prob).unsqueeze(-1)
+
     def _gradient_step(
         self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float
     ) -> tuple[th.Tensor, dict[str, float]]:
         if self.use_sde:  # log_std may have changed since the last gradient step
             self.actor.reset_noise()
+        batch_size = replay_data.rewards.shape[0]
         # Reparameterised actions at s (drawn first, as SB3 does); the actor does not change before its step
-        actions_pi, log_prob = self.actor.action_log_prob(replay_data.observations)
-        log_prob = log_prob.reshape(-1, 1)
+        actions_pi, _, entropy = self._sample_policy(replay_data.observations)
 
-        # Critic: soft Bellman target with a sampled next action
+        # Critic: soft Bellman target with sampled next actions
         with th.no_grad():
-            next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
-            next_q_values = self._q_values(self.critic_target, replay_data.next_observations, next_actions)
+            next_actions, _, next_entropy = self._sample_policy(replay_data.next_observations)
+            next_q_values = self._q_values(
+                self.critic_target, self._repeat(replay_data.next_observations), next_actions
+            )
             target_q_values = soft_target(
                 replay_data.rewards,
                 replay_data.dones,
                 discounts,
-                next_q_values,
-                next_log_prob.reshape(-1, 1),
+                next_q_values.reshape(self.n_entropy_samples, batch_size, -1),  # (M, B, N)
+                next_entropy,
                 ent_coef,
             )
         current_q_values = self._q_values(self.critic, replay_data.observations, replay_data.actions)
@@ -236,15 +288,14 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         self.critic.optimizer.step()
 
         # Actor: against the updated critics; only the actor's optimizer steps
-        q_values_pi = self._q_values(self.critic, replay_data.observations, actions_pi)
-        loss_actor = actor_loss(log_prob, q_values_pi, ent_coef)
+        q_values_pi = self._q_values(self.critic, self._repeat(replay_data.observations), actions_pi)
+        loss_actor = actor_loss(q_values_pi.reshape(self.n_entropy_samples, batch_size, -1), entropy, ent_coef)
         self.actor.optimizer.zero_grad()
         loss_actor.backward()
         self.actor.optimizer.step()
 
-        # one-sample entropy estimate -log pi(a~|s), for the temperature
-        entropy = -log_prob.detach().flatten()
-        return entropy, {"critic_loss": loss_critic.item(), "actor_loss": loss_actor.item()}
+        # the entropy estimate (Shannon, one sample: -log pi(a~|s)), for the temperature
+        return entropy.detach().flatten(), {"critic_loss": loss_critic.item(), "actor_loss": loss_actor.item()}
 
     def learn(
         self: SelfMaxEntSAC,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar, TypeVar
 
 import torch as th
@@ -11,12 +10,7 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
 
-from sb3_maxent.common.losses import (
-    categorical_entropy,
-    critic_loss,
-    discrete_actor_loss,
-    discrete_soft_target,
-)
+from sb3_maxent.common.losses import critic_loss, discrete_actor_loss, discrete_soft_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm, check_discrete_action_space
 from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
 from sb3_maxent.sacd.policies import (
@@ -34,14 +28,15 @@ SelfSACD = TypeVar("SelfSACD", bound="SACD")
 DEFAULT_TARGET_ENTROPY_RATIO = 0.5
 
 
-def discrete_target_entropy(n_actions: int, ratio: float | str | AnnealedValue) -> AnnealedValue:
-    """Target entropy of a categorical policy as a fraction of the largest entropy, ``ratio * log|A|``.
+def discrete_target_entropy(max_entropy: float, ratio: float | str | AnnealedValue) -> AnnealedValue:
+    """Target entropy of a categorical policy as a fraction of the largest entropy, ``ratio * H(uniform)``.
 
-    Christodoulou (2019) uses ``0.98 * log|A|``, which asks for an almost uniform policy; ``ratio`` may be
-    annealed with the package's schedule grammar (``"lin_0.9_0.3"``) and the result then follows it.
+    For the Shannon entropy ``H(uniform) = log|A|``; Christodoulou (2019) uses ``0.98 * log|A|``, which asks
+    for an almost uniform policy. ``ratio`` may be annealed with the package's schedule grammar
+    (``"lin_0.9_0.3"``) and the result then follows it.
 
-    :param n_actions: number of actions ``|A|``
-    :param ratio: fraction of ``log|A|``, in [0, 1]
+    :param max_entropy: the measure's value for the uniform policy (``log|A|`` for Shannon)
+    :param ratio: fraction of it, in [0, 1]
     :return: the target entropy schedule
     """
     schedule = parse_annealed(ratio, "target_entropy_ratio")
@@ -50,7 +45,6 @@ def discrete_target_entropy(n_actions: int, ratio: float | str | AnnealedValue) 
             f"target_entropy_ratio={ratio!r} must stay within [0, 1]: it is a fraction of log|A|, "
             "the entropy of the uniform policy."
         )
-    max_entropy = math.log(n_actions)
     return AnnealedValue(
         schedule.start * max_entropy,
         schedule.end * max_entropy,
@@ -94,8 +88,12 @@ class SACD(MaxEntOffPolicyAlgorithm):
     :param target_update_interval: update the target critics every this many gradient steps
     :param target_entropy: target entropy of the automatic temperature: ``"auto"``
         (``target_entropy_ratio * log|A|``), a float, or an annealing string
-    :param target_entropy_ratio: fraction of ``log|A|`` used when ``target_entropy="auto"``; a float in
-        [0, 1] or an annealing string such as ``"lin_0.9_0.3"``
+    :param target_entropy_ratio: fraction of the uniform policy's entropy (``log|A|`` for Shannon) used when
+        ``target_entropy="auto"``; a float in [0, 1] or an annealing string such as ``"lin_0.9_0.3"``
+    :param entropy: the entropy measure: ``"shannon"`` (default), ``"tsallis"`` or ``"renyi"``, exact sums
+        over the actions (:mod:`sb3_maxent.common.entropies`)
+    :param entropic_index: Tsallis' q (``entropy="tsallis"``)
+    :param order: Rényi's order beta (``entropy="renyi"``)
     :param stats_window_size: window size for the rollout logging, in episodes
     :param tensorboard_log: the log location for TensorBoard (if None, no logging)
     :param policy_kwargs: additional arguments for the policy on creation (``net_arch``, ``n_critics``, ...)
@@ -135,6 +133,9 @@ class SACD(MaxEntOffPolicyAlgorithm):
         target_update_interval: int = 1,
         target_entropy: str | float = "auto",
         target_entropy_ratio: float | str = DEFAULT_TARGET_ENTROPY_RATIO,
+        entropy: str = "shannon",
+        entropic_index: float = 1.5,
+        order: float = 2.0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -162,6 +163,9 @@ class SACD(MaxEntOffPolicyAlgorithm):
             ent_coef=ent_coef,
             target_entropy=target_entropy,
             target_update_interval=target_update_interval,
+            entropy=entropy,
+            entropic_index=entropic_index,
+            order=order,
             policy_kwargs=policy_kwargs,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
@@ -181,7 +185,8 @@ class SACD(MaxEntOffPolicyAlgorithm):
 
     def _default_target_entropy(self) -> AnnealedValue:
         # _check_action_space has made sure the action space is Discrete
-        return discrete_target_entropy(int(self.action_space.n), self.target_entropy_ratio)  # type: ignore[attr-defined]
+        n_actions = int(self.action_space.n)  # type: ignore[attr-defined]
+        return discrete_target_entropy(self.entropy_measure.max_categorical(n_actions), self.target_entropy_ratio)
 
     def _gradient_step(
         self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float
@@ -195,8 +200,8 @@ class SACD(MaxEntOffPolicyAlgorithm):
                 replay_data.dones,
                 discounts,
                 next_probs,
-                next_log_probs,
                 next_q_values,
+                self.entropy_measure.categorical(next_log_probs),
                 ent_coef,
             )
         q_values = self.critic(replay_data.observations)  # (B, N, A)
@@ -211,16 +216,16 @@ class SACD(MaxEntOffPolicyAlgorithm):
 
         # Actor: exact expectation over actions against the updated critics (held fixed)
         probs, log_probs = self.actor.action_probs(replay_data.observations)
+        entropy = self.entropy_measure.categorical(log_probs)  # (B,), exact
         with th.no_grad():
             q_values_pi = self.critic(replay_data.observations)
-        loss_actor = discrete_actor_loss(probs, log_probs, q_values_pi, ent_coef)
+        loss_actor = discrete_actor_loss(probs, q_values_pi, entropy, ent_coef)
         self.actor.optimizer.zero_grad()
         loss_actor.backward()
         self.actor.optimizer.step()
 
         # the entropy of the batch's policy (before this actor step), for the temperature
-        entropy = categorical_entropy(probs.detach(), log_probs.detach())
-        return entropy, {"critic_loss": loss_critic.item(), "actor_loss": loss_actor.item()}
+        return entropy.detach(), {"critic_loss": loss_critic.item(), "actor_loss": loss_actor.item()}
 
     def learn(
         self: SelfSACD,

@@ -11,7 +11,8 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
 from stable_baselines3.dqn.policies import QNetwork
 
-from sb3_maxent.common.losses import categorical_entropy, huber_td_loss, soft_q_target
+from sb3_maxent.common.entropies import shannon_categorical
+from sb3_maxent.common.losses import huber_td_loss, soft_q_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm, check_discrete_action_space
 from sb3_maxent.soft_dqn.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SoftDQNPolicy
 
@@ -184,7 +185,7 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
 
         # entropy of the Boltzmann policy on the batch, for the logs
         log_probs = th.log_softmax(q_values.detach() / ent_coef, dim=1)
-        return categorical_entropy(log_probs.exp(), log_probs), {"loss": loss.item()}
+        return shannon_categorical(log_probs), {"loss": loss.item()}
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "q_net", "q_net_target"]
