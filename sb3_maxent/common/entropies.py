@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import torch as th
 
-#: |q - 1| or |beta - 1| below which the measures use their Shannon limit.
+#: ``|q - 1|`` or ``|beta - 1|`` below which the measures use their Shannon limit.
 LIMIT_TOLERANCE = 1e-4
 #: Exponents of deformed logarithms of *densities* are clamped to this magnitude (densities are unbounded).
 _MAX_EXPONENT = 30.0
