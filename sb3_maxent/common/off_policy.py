@@ -3,20 +3,22 @@
 from __future__ import annotations
 
 from collections import defaultdict
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import maybe_make_env
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.type_aliases import ReplayBufferSamples
+from stable_baselines3.common.type_aliases import MaybeCallback, ReplayBufferSamples
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 
 from sb3_maxent.common.buffers import PrioritizedReplayBufferSamples, ProgressAwareReplayBuffer
 from sb3_maxent.common.entropies import EntropyMeasure, make_entropy_measure
 from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
 from sb3_maxent.common.temperature import Temperature, check_ent_coef
+
+SelfMaxEntAlgorithm = TypeVar("SelfMaxEntAlgorithm", bound="MaxEntOffPolicyAlgorithm")
 
 
 class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
@@ -190,6 +192,25 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         for key, values in logs.items():
             self.logger.record(f"train/{key}", float(np.mean(values)))
         self.logger.record("train/target_entropy", self.temperature.target_entropy(progress_remaining))
+
+    def learn(
+        self: SelfMaxEntAlgorithm,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str | None = None,
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfMaxEntAlgorithm:
+        """SB3's ``learn``; TensorBoard runs are named after the class (``SACD_1``, ``MaxEntSAC_1``, ...)."""
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name or type(self).__name__,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
 
     def _excluded_save_params(self) -> list[str]:
         # The temperature is rebuilt from ``ent_coef`` on load; its tensors travel with ``th.save``.

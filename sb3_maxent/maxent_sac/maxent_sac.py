@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
@@ -11,15 +11,13 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, ReplayBufferSamples, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, ReplayBufferSamples, Schedule
 from stable_baselines3.sac.policies import Actor, CnnPolicy, MlpPolicy, MultiInputPolicy, SACPolicy
 
 from sb3_maxent.common.entropies import EntropyMeasure, gaussian_entropy
 from sb3_maxent.common.exploration import oac_shifted_mean, q_upper_bound
 from sb3_maxent.common.losses import actor_loss, critic_loss, soft_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
-
-SelfMaxEntSAC = TypeVar("SelfMaxEntSAC", bound="MaxEntSAC")
 
 
 def check_bounded_box_action_space(action_space: spaces.Space, algo: str) -> None:
@@ -296,21 +294,3 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
 
         # the entropy estimate (Shannon, one sample: -log pi(a~|s)), for the temperature
         return entropy.detach().flatten(), {"critic_loss": loss_critic.item(), "actor_loss": loss_actor.item()}
-
-    def learn(
-        self: SelfMaxEntSAC,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        log_interval: int = 4,
-        tb_log_name: str = "MaxEntSAC",
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> SelfMaxEntSAC:
-        return super().learn(
-            total_timesteps=total_timesteps,
-            callback=callback,
-            log_interval=log_interval,
-            tb_log_name=tb_log_name,
-            reset_num_timesteps=reset_num_timesteps,
-            progress_bar=progress_bar,
-        )

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar
 
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
 
 from sb3_maxent.common.losses import critic_loss, discrete_actor_loss, discrete_soft_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm, check_discrete_action_space
@@ -21,8 +21,6 @@ from sb3_maxent.sacd.policies import (
     MultiInputPolicy,
     SACDPolicy,
 )
-
-SelfSACD = TypeVar("SelfSACD", bound="SACD")
 
 #: Default ``target_entropy_ratio``: see docs/modules/sacd.md, "Target entropy", for the runs behind it.
 DEFAULT_TARGET_ENTROPY_RATIO = 0.5
@@ -226,21 +224,3 @@ class SACD(MaxEntOffPolicyAlgorithm):
 
         # the entropy of the batch's policy (before this actor step), for the temperature
         return entropy.detach(), {"critic_loss": loss_critic.item(), "actor_loss": loss_actor.item()}
-
-    def learn(
-        self: SelfSACD,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        log_interval: int = 4,
-        tb_log_name: str = "SACD",
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> SelfSACD:
-        return super().learn(
-            total_timesteps=total_timesteps,
-            callback=callback,
-            log_interval=log_interval,
-            tb_log_name=tb_log_name,
-            reset_num_timesteps=reset_num_timesteps,
-            progress_bar=progress_bar,
-        )

@@ -2,21 +2,19 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar
 
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
 from stable_baselines3.dqn.policies import QNetwork
 
 from sb3_maxent.common.entropies import shannon_categorical
 from sb3_maxent.common.losses import huber_td_loss, soft_q_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm, check_discrete_action_space
 from sb3_maxent.soft_dqn.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SoftDQNPolicy
-
-SelfSoftDQN = TypeVar("SelfSoftDQN", bound="SoftDQN")
 
 
 class SoftDQN(MaxEntOffPolicyAlgorithm):
@@ -192,21 +190,3 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer"], []
-
-    def learn(
-        self: SelfSoftDQN,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        log_interval: int = 4,
-        tb_log_name: str = "SoftDQN",
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> SelfSoftDQN:
-        return super().learn(
-            total_timesteps=total_timesteps,
-            callback=callback,
-            log_interval=log_interval,
-            tb_log_name=tb_log_name,
-            reset_num_timesteps=reset_num_timesteps,
-            progress_bar=progress_bar,
-        )
