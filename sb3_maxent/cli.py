@@ -64,6 +64,10 @@ def train(args: argparse.Namespace) -> int:
     from stable_baselines3.common.vec_env import VecNormalize
 
     algo_class = _algo_class(args.algo)
+    if args.num_threads > 0:
+        import torch as th
+
+        th.set_num_threads(args.num_threads)
     if "Bullet" in args.env:
         import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
     try:
@@ -146,6 +150,12 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("-tb", "--tensorboard-log", default=None, help="TensorBoard log folder")
     p.add_argument("-P", "--progress", action="store_true", help="show a progress bar")
     p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity")
+    p.add_argument(
+        "--num-threads",
+        type=int,
+        default=1,
+        help="torch threads (-1: torch's default); 1 by default: small networks on a few cores train faster on one",
+    )
     p.set_defaults(func=train)
 
     p = commands.add_parser("gridworld", help="tabular demonstration of how entropy changes exploration")
