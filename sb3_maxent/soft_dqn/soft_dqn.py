@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar
 
 import torch as th
@@ -138,7 +139,7 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
 
     def _default_target_entropy(self) -> float:
         # not used to learn alpha (refused above); logged beside the measured entropy: 0.5 log|A|
-        return 0.5 * float(th.log(th.tensor(float(self.action_space.n))))  # type: ignore[attr-defined]
+        return 0.5 * math.log(self.action_space.n)  # type: ignore[attr-defined]
 
     def _setup_model(self) -> None:
         super()._setup_model()
