@@ -14,7 +14,7 @@ from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
 from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, ReplayBufferSamples, Schedule
 from stable_baselines3.sac.policies import Actor, CnnPolicy, MlpPolicy, MultiInputPolicy, SACPolicy
 
-from sb3_maxent.common.entropies import EntropyMeasure, gaussian_entropy
+from sb3_maxent.common.entropies import EntropyMeasure, gaussian_entropy, make_entropy_measure
 from sb3_maxent.common.exploration import oac_shifted_mean, q_upper_bound
 from sb3_maxent.common.losses import actor_loss, critic_loss, soft_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
@@ -190,7 +190,8 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         self.exploration, self.oac_beta_ub, self.oac_delta = exploration, oac_beta_ub, oac_delta
         if int(n_entropy_samples) < 1:
             raise ValueError(f"n_entropy_samples must be >= 1, got {n_entropy_samples}")
-        if str(entropy).lower() == "renyi" and int(n_entropy_samples) < 2 and abs(order - 1.0) > 1e-4:
+        measure = make_entropy_measure(entropy, entropic_index, order)
+        if measure.name == "renyi" and not measure.is_shannon and int(n_entropy_samples) < 2:
             raise ValueError(
                 "entropy='renyi' needs n_entropy_samples >= 2: from one sample its estimate "
                 "log(pi^(beta-1)) / (1 - beta) is -log pi, the Shannon estimate. Pass e.g. n_entropy_samples=8."

@@ -97,12 +97,6 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        if isinstance(ent_coef, str) and ent_coef.strip().lower().startswith("auto"):
-            raise ValueError(
-                f"SoftDQN does not learn its temperature (ent_coef={ent_coef!r}): its policy is softmax(Q / alpha), "
-                "so alpha itself sets the entropy. Use a constant (e.g. 0.1) or an annealed temperature "
-                "(e.g. 'exp_1_0.01'), or SACD for a learned one."
-            )
         super().__init__(
             policy=policy,
             env=env,
@@ -144,7 +138,13 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
     def _setup_model(self) -> None:
         super()._setup_model()
         schedule = self.temperature.schedule
-        if schedule is None or min(schedule.start, schedule.end) <= 0:
+        if schedule is None:  # a learned temperature
+            raise ValueError(
+                f"SoftDQN does not learn its temperature (ent_coef={self.ent_coef!r}): its policy is "
+                "softmax(Q / alpha), so alpha itself sets the entropy. Use a constant (e.g. 0.1) or an annealed "
+                "temperature (e.g. 'exp_1_0.01'), or SACD for a learned one."
+            )
+        if min(schedule.start, schedule.end) <= 0:
             raise ValueError(
                 f"SoftDQN needs a temperature > 0 (got ent_coef={self.ent_coef!r}): with alpha = 0 soft Q-learning "
                 "is Q-learning; use stable_baselines3.DQN for it."
