@@ -15,6 +15,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from sb3_maxent.common.checks import NonFiniteValueError
+from sb3_maxent.common.serialization import ModelLoadError
 from sb3_maxent.zoo.hyperparams import ConfigError, convert_hyperparams, load_hyperparams, parse_literal
 
 #: Zoo keys (as in rl_zoo3's ALGOS) of the package's algorithms.
@@ -63,6 +65,8 @@ def train(args: argparse.Namespace) -> int:
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from sb3_maxent.common.checks import VecCheckFinite
+
     algo_class = _algo_class(args.algo)
     if args.num_threads > 0:
         import torch as th
@@ -86,6 +90,8 @@ def train(args: argparse.Namespace) -> int:
 
     save_folder = _next_run_folder(Path(args.log_folder), args.algo, args.env)
     env = make_vec_env(args.env, n_envs=n_envs, seed=args.seed)
+    if args.check_finite:
+        env = VecCheckFinite(env, env_id=args.env)
     if normalize:
         # rl_zoo3's convention: `normalize: true` or a dict of VecNormalize arguments
         env = VecNormalize(env, **(normalize if isinstance(normalize, dict) else {}))
@@ -156,6 +162,12 @@ def make_parser() -> argparse.ArgumentParser:
         default=1,
         help="torch threads (-1: torch's default); 1 by default: small networks on a few cores train faster on one",
     )
+    p.add_argument(
+        "--no-check-finite",
+        dest="check_finite",
+        action="store_false",
+        help="do not check observations, rewards and actions for NaN/inf at every step (a little faster)",
+    )
     p.set_defaults(func=train)
 
     p = commands.add_parser("gridworld", help="tabular demonstration of how entropy changes exploration")
@@ -182,9 +194,12 @@ def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (UsageError, ConfigError) as error:
+    except (UsageError, ConfigError, ModelLoadError) as error:
         print(f"sb3-maxent {args.command}: error: {error}", file=sys.stderr)
         return 2
+    except NonFiniteValueError as error:
+        print(f"sb3-maxent {args.command}: training stopped: {error}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import copy
+import io
+import pathlib
 from collections import defaultdict
 from typing import Any, TypeVar
 
@@ -9,13 +12,18 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import maybe_make_env
+from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.type_aliases import MaybeCallback, ReplayBufferSamples
-from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
+from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
+from stable_baselines3.common.save_util import recursive_getattr
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples
+from stable_baselines3.common.utils import get_device, get_parameters_by_name, polyak_update
+from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 
 from sb3_maxent.common.buffers import PrioritizedReplayBufferSamples, ProgressAwareReplayBuffer
 from sb3_maxent.common.entropies import EntropyMeasure, make_entropy_measure
 from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
+from sb3_maxent.common.serialization import ModelArchive, ModelLoadError, check_finite_tensors, load_pickle
 from sb3_maxent.common.temperature import Temperature, check_ent_coef
 
 SelfMaxEntAlgorithm = TypeVar("SelfMaxEntAlgorithm", bound="MaxEntOffPolicyAlgorithm")
@@ -224,6 +232,165 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             "_batch_norm_stats",
             "_batch_norm_stats_target",
         ]
+
+    # -- safe loading (docs/guide/security.md) ----------------------------------------------------
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfMaxEntAlgorithm],
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        trusted: bool = False,
+        **kwargs: Any,
+    ) -> SelfMaxEntAlgorithm:
+        """SB3's ``load``, without running code from the file: pickled parts go through an allow-list.
+
+        The zip is read once and checked before the model is built: members present, CRCs right, tensors
+        readable and finite, every pickled entry of ``data`` a known data type. Any failure raises
+        :class:`~sb3_maxent.common.serialization.ModelLoadError` naming the file and the part.
+
+        :param trusted: unpickle with cloudpickle as SB3 does (only for files you made yourself: it can
+            run code from the file)
+        :param custom_objects: as in SB3: entries of ``data`` to replace instead of decoding them
+        (the other parameters are SB3's)
+        """
+        archive = ModelArchive(path, device=get_device(device), trusted=trusted, custom_objects=custom_objects)
+        try:
+            model = super().load(
+                io.BytesIO(archive.raw),
+                env=env,
+                device=device,
+                custom_objects=archive.sb3_custom_objects(),
+                print_system_info=print_system_info,
+                force_reset=force_reset,
+                **kwargs,
+            )
+        except ModelLoadError as error:
+            raise ModelLoadError(path, error.part, error.reason) from error
+        except (KeyError, ValueError, RuntimeError, TypeError, AttributeError, AssertionError) as error:
+            raise ModelLoadError(path, "model", f"{type(error).__name__}: {error}") from error
+        model._check_variables(path)
+        return model
+
+    def _expected_variable_shapes(self) -> dict[str, tuple[int, ...]]:
+        """Shapes of the plain tensors saved beside the state dicts (SB3 assigns them without a check)."""
+        return {"temperature.log_ent_coef": (1,)} if self.temperature.learned else {}
+
+    def _check_variables(self, path: Any) -> None:
+        for name, shape in self._expected_variable_shapes().items():
+            value = recursive_getattr(self, name)
+            if tuple(value.shape) != shape:
+                raise ModelLoadError(
+                    path, "pytorch_variables.pth", f"{name} has shape {tuple(value.shape)}, not {shape}."
+                )
+
+    def set_parameters(
+        self,
+        load_path_or_dict: str | pathlib.Path | io.BufferedIOBase | dict[str, Any],
+        exact_match: bool = True,
+        device: th.device | str = "auto",
+    ) -> None:
+        """SB3's ``set_parameters``, all or nothing: on any failure the model keeps its previous parameters.
+
+        Raises :class:`~sb3_maxent.common.serialization.ModelLoadError` for damaged files, missing
+        objects, tensors of the wrong shape and NaN or inf values.
+        """
+        if isinstance(load_path_or_dict, dict):
+            where: Any = "<parameters dict>"
+            params = load_path_or_dict
+            check_finite_tensors(params, where, "parameters")
+        else:
+            where = load_path_or_dict
+            params = ModelArchive(load_path_or_dict, device=get_device(device), decode_data=False).params
+        backup = copy.deepcopy(self.get_parameters())
+        try:
+            super().set_parameters(params, exact_match=exact_match, device=device)
+            self._check_optimizer_states(where)
+        except Exception as error:
+            for name, state in backup.items():
+                recursive_getattr(self, name).load_state_dict(state)
+            if isinstance(error, ModelLoadError):
+                raise
+            if isinstance(error, (KeyError, ValueError, RuntimeError, TypeError, IndexError)):
+                raise ModelLoadError(where, "parameters", f"{type(error).__name__}: {error}") from error
+            raise
+
+    def _check_optimizer_states(self, where: Any) -> None:
+        """Adam's moments must match their parameters (``load_state_dict`` of an optimizer does not check)."""
+        for name in self._get_torch_save_params()[0]:
+            optimizer = recursive_getattr(self, name)
+            if not isinstance(optimizer, th.optim.Optimizer):
+                continue
+            for group in optimizer.param_groups:
+                for param in group["params"]:
+                    for key, value in optimizer.state.get(param, {}).items():
+                        if isinstance(value, th.Tensor) and value.dim() > 0 and value.shape != param.shape:
+                            raise ModelLoadError(
+                                where,
+                                f"{name}.pth",
+                                f"optimizer state {key!r} has shape {tuple(value.shape)} for a parameter of "
+                                f"shape {tuple(param.shape)}.",
+                            )
+
+    def load_replay_buffer(
+        self,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        truncate_last_traj: bool = True,
+        trusted: bool = False,
+    ) -> None:
+        """SB3's ``load_replay_buffer`` through the allow-list unpickler, checked before it replaces anything.
+
+        The buffer must be a ``ReplayBuffer`` whose observation and action shapes and number of envs
+        match this model, with finite contents; otherwise
+        :class:`~sb3_maxent.common.serialization.ModelLoadError` is raised and the current buffer stays.
+
+        :param trusted: unpickle with cloudpickle as SB3 does (only for files you made yourself)
+        (the other parameters are SB3's)
+        """
+        buffer = load_pickle(path, "replay buffer", trusted)
+        self._check_replay_buffer(buffer, path)
+        previous = self.replay_buffer
+        self.replay_buffer = buffer
+        try:
+            if isinstance(buffer, HerReplayBuffer):
+                if self.env is None:
+                    raise ModelLoadError(path, "replay buffer", "a HerReplayBuffer needs the model to have an env.")
+                buffer.set_env(self.env)
+                if truncate_last_traj:
+                    buffer.truncate_last_trajectory()
+            # the saved device may not exist here (SB3 GH#1561)
+            buffer.device = self.device
+        except Exception:
+            self.replay_buffer = previous
+            raise
+
+    def _check_replay_buffer(self, buffer: Any, path: Any) -> None:
+        part = "replay buffer"
+        if not isinstance(buffer, ReplayBuffer):
+            raise ModelLoadError(path, part, f"the file holds a {type(buffer).__name__}, not a ReplayBuffer.")
+        expected_obs = get_obs_shape(self.observation_space)
+        if isinstance(buffer, DictReplayBuffer) != isinstance(expected_obs, dict) or (buffer.obs_shape != expected_obs):
+            raise ModelLoadError(
+                path, part, f"its observations have shape {buffer.obs_shape}, the model's have {expected_obs}."
+            )
+        if buffer.action_dim != get_action_dim(self.action_space) or buffer.n_envs != self.n_envs:
+            raise ModelLoadError(
+                path,
+                part,
+                f"it was filled with action_dim={buffer.action_dim}, n_envs={buffer.n_envs}; the model has "
+                f"action_dim={get_action_dim(self.action_space)}, n_envs={self.n_envs}.",
+            )
+        arrays = (
+            dict(buffer.observations) if isinstance(buffer, DictReplayBuffer) else {"observations": buffer.observations}
+        )
+        arrays.update(actions=buffer.actions, rewards=buffer.rewards)
+        filled = buffer.buffer_size if buffer.full else buffer.pos
+        for name, array in arrays.items():
+            if np.issubdtype(array.dtype, np.floating) and not np.isfinite(array[:filled]).all():
+                raise ModelLoadError(path, f"{part}/{name}", "it contains NaN or inf values.")
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts = ["policy", "actor.optimizer", "critic.optimizer"]

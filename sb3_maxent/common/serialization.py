@@ -1,0 +1,352 @@
+"""Loading model zips, replay buffers and VecNormalize statistics without running code from the file.
+
+SB3 stores the non-JSON parts of a model (spaces, the policy class, schedules, ...) and whole replay
+buffers and VecNormalize wrappers with (cloud)pickle, and unpickling can call any function the file
+names: a model downloaded from someone else can run code on your machine (SB3 issues #1831, #2281).
+Everything the package loads goes through :class:`RestrictedUnpickler` instead, which only resolves
+the names SB3 and this package actually store:
+
+- a short list of data-building functions of numpy, collections and torch (``numpy.dtype``, the numpy
+  array and random-generator rebuilders, ``collections.deque``, ``torch.device``, ...),
+- classes of trusted packages (gymnasium, stable_baselines3, sb3_contrib, sb3_maxent, torch, numpy)
+  that derive from a known data type: spaces, policies, feature extractors, replay buffers, action
+  noise, schedules, running statistics, activation functions, optimizers, bit generators,
+- what the user registers with :func:`add_safe_globals` (e.g. their own features extractor class).
+
+Functions defined by code (cloudpickle's lambdas and closures), ``builtins`` such as ``eval`` or
+``getattr``, and every other module are refused with :class:`ModelLoadError`. Tensors are read with
+``torch.load(weights_only=True)``, torch's own allow-list loader. ``trusted=True`` on each loader
+restores SB3's plain (cloud)pickle for legacy files that you made yourself.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import importlib
+import io
+import json
+import math
+import os
+import pathlib
+import pickle
+import zipfile
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+import torch as th
+
+PathOrFile = str | pathlib.Path | io.BufferedIOBase
+
+_TRUSTED_PACKAGES = ("gymnasium", "stable_baselines3", "sb3_contrib", "sb3_maxent", "torch", "numpy")
+
+# Functions (not classes) that only rebuild data. Keyed by (module, name) exactly as pickle names them.
+_SAFE_FUNCTIONS = {
+    ("numpy", "dtype"),
+    ("numpy", "ndarray"),
+    ("numpy.core.multiarray", "_reconstruct"),
+    ("numpy._core.multiarray", "_reconstruct"),
+    ("numpy.core.multiarray", "scalar"),
+    ("numpy._core.multiarray", "scalar"),
+    ("numpy.core.numeric", "_frombuffer"),
+    ("numpy._core.numeric", "_frombuffer"),
+    ("numpy.random._pickle", "__generator_ctor"),
+    ("numpy.random._pickle", "__bit_generator_ctor"),
+    ("numpy.random._pickle", "__randomstate_ctor"),
+    ("numpy.random.bit_generator", "__pyx_unpickle_SeedSequence"),
+    ("collections", "deque"),
+    ("collections", "OrderedDict"),
+    ("builtins", "set"),
+    ("builtins", "frozenset"),
+    ("builtins", "slice"),
+    ("builtins", "complex"),
+    ("builtins", "range"),
+    ("builtins", "bytearray"),
+    ("copyreg", "_reconstructor"),
+    ("builtins", "object"),
+    ("torch", "device"),
+    ("torch", "float32"),
+    ("torch", "float64"),
+}
+
+_user_safe_globals: dict[tuple[str, str], Any] = {}
+
+
+class ModelLoadError(Exception):
+    """A file could not be loaded: it is damaged, incomplete, of the wrong shape, or not safe to unpickle.
+
+    :param path: the file (or ``"<file object>"``)
+    :param part: which part of it failed, e.g. ``"data/observation_space"`` or ``"policy.pth"``
+    :param reason: what is wrong and, where there is one, what to do
+
+    It derives from ``Exception``, not ``ValueError``: SB3's ``load`` catches ``ValueError`` from
+    ``set_parameters`` to patch legacy DQN files, which would hide the reason.
+    """
+
+    def __init__(self, path: Any, part: str, reason: str):
+        self.path = _describe(path)
+        self.part = part
+        self.reason = reason
+        super().__init__(f"Cannot load {self.path} ({part}): {reason}")
+
+
+def _describe(path: Any) -> str:
+    if isinstance(path, (str, pathlib.Path)):
+        return str(path)
+    return getattr(path, "name", None) or "<file object>"
+
+
+def add_safe_globals(objects: Iterable[Any]) -> None:
+    """Allow extra classes or functions in the files you load, e.g. your own features extractor.
+
+    The analogue of ``torch.serialization.add_safe_globals``: only register objects whose construction
+    from pickled arguments cannot do harm (data classes, modules built from numbers).
+    """
+    for obj in objects:
+        _user_safe_globals[(obj.__module__, obj.__qualname__)] = obj
+
+
+def clear_safe_globals() -> None:
+    """Forget everything registered with :func:`add_safe_globals`."""
+    _user_safe_globals.clear()
+
+
+def _safe_bases() -> tuple[type, ...]:
+    """Data types whose trusted subclasses may appear in a file (imported lazily: SB3 imports are heavy)."""
+    from gymnasium.spaces import Space
+    from stable_baselines3.common.buffers import BaseBuffer
+    from stable_baselines3.common.noise import ActionNoise
+    from stable_baselines3.common.policies import BasePolicy
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+    from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
+    from stable_baselines3.common.utils import ConstantSchedule, FloatSchedule, LinearSchedule
+    from stable_baselines3.common.vec_env.vec_normalize import VecNormalize
+
+    from sb3_maxent.common.buffers import SumTree
+    from sb3_maxent.common.schedules import AnnealedValue
+
+    return (
+        Space,
+        BaseBuffer,
+        ActionNoise,
+        BasePolicy,
+        BaseFeaturesExtractor,
+        RunningMeanStd,
+        VecNormalize,
+        TrainFreq,
+        TrainFrequencyUnit,
+        FloatSchedule,
+        LinearSchedule,
+        ConstantSchedule,
+        SumTree,
+        AnnealedValue,
+        th.optim.Optimizer,
+        np.random.BitGenerator,
+        np.random.SeedSequence,
+        np.random.Generator,
+        np.random.RandomState,
+        np.dtype,
+    )
+
+
+def _is_activation(obj: type) -> bool:
+    return issubclass(obj, th.nn.Module) and obj.__module__ == "torch.nn.modules.activation"
+
+
+class RestrictedUnpickler(pickle.Unpickler):
+    """An unpickler that resolves only the names listed in this module's docstring.
+
+    :param file: the pickled bytes, as a binary file
+    :param path: the file name, for error messages
+    :param part: the part of the file being read, for error messages
+    """
+
+    def __init__(self, file: io.BufferedIOBase, path: Any, part: str):
+        super().__init__(file)
+        self._path, self._part = path, part
+
+    def find_class(self, module: str, name: str) -> Any:
+        if (module, name) in _user_safe_globals:
+            return _user_safe_globals[(module, name)]
+        if (module, name) in _SAFE_FUNCTIONS:
+            return super().find_class(module, name)
+        # No dotted names (they walk attributes: "os.system" hides behind an allowed module)
+        if "." not in name and module.split(".")[0] in _TRUSTED_PACKAGES:
+            obj = getattr(importlib.import_module(module), name, None)
+            if isinstance(obj, type) and (issubclass(obj, _safe_bases()) or _is_activation(obj)):
+                return obj
+        raise ModelLoadError(
+            self._path,
+            self._part,
+            f"it asks to import {module}.{name}, which is not on the allow-list of data types, so it was not "
+            "unpickled (it could run code). If this file comes from you or someone you trust, load it with "
+            "trusted=True; to allow one class of yours, register it with "
+            "sb3_maxent.common.serialization.add_safe_globals([cls]).",
+        )
+
+
+def safe_loads(data: bytes, path: Any, part: str, trusted: bool = False) -> Any:
+    """Unpickle ``data`` with :class:`RestrictedUnpickler` (or cloudpickle when ``trusted``)."""
+    try:
+        if trusted:
+            import cloudpickle
+
+            return cloudpickle.loads(data)
+        return RestrictedUnpickler(io.BytesIO(data), path, part).load()
+    except ModelLoadError:
+        raise
+    except Exception as error:  # a damaged pickle can raise nearly anything
+        raise ModelLoadError(path, part, f"the pickled data is damaged ({type(error).__name__}: {error})") from error
+
+
+def read_bytes(path: PathOrFile, suffix: str) -> bytes:
+    """The whole file, read once (so that what is checked is what is loaded). SB3 adds ``suffix`` too."""
+    if isinstance(path, (str, pathlib.Path)):
+        path = pathlib.Path(path)
+        if not path.exists() and path.with_suffix(suffix).exists():
+            path = path.with_suffix(suffix)
+        try:
+            return path.read_bytes()
+        except OSError as error:
+            raise ModelLoadError(path, "file", f"it cannot be read ({error.strerror or error})") from error
+    return path.read()
+
+
+def load_pickle(path: PathOrFile, part: str, trusted: bool = False) -> Any:
+    """A pickle file (replay buffer, VecNormalize statistics) through :func:`safe_loads`."""
+    return safe_loads(read_bytes(path, ".pkl"), path, part, trusted)
+
+
+def check_finite_tensors(tensors: Any, path: Any, part: str) -> None:
+    """Raise :class:`ModelLoadError` naming the first tensor with NaN or inf (nested dicts and lists)."""
+    stack: list[tuple[str, Any]] = [(part, tensors)]
+    while stack:
+        name, value = stack.pop()
+        if isinstance(value, th.Tensor):
+            if value.is_floating_point() and not bool(th.isfinite(value).all()):
+                raise ModelLoadError(path, name, "the tensor contains NaN or inf values: the file is damaged.")
+        elif isinstance(value, dict):
+            stack.extend((f"{name}/{key}", item) for key, item in value.items())
+        elif isinstance(value, (list, tuple)):
+            stack.extend((f"{name}/{i}", item) for i, item in enumerate(value))
+        elif isinstance(value, float) and not math.isfinite(value):
+            raise ModelLoadError(path, name, f"the value is {value}: the file is damaged.")
+
+
+class ModelArchive:
+    """A model zip read and checked in memory before anything is built from it.
+
+    :param path: the zip (SB3 adds ``.zip`` when missing, and so does this)
+    :param device: where the tensors are loaded
+    :param trusted: decode the pickled parts with cloudpickle (SB3's behaviour) instead of the allow-list
+    :param custom_objects: values that replace entries of ``data`` without decoding them (as in SB3)
+    :param decode_data: decode the ``data`` member (``set_parameters`` only needs the tensors)
+    """
+
+    REQUIRED = ("data", "policy.pth")
+
+    def __init__(
+        self,
+        path: PathOrFile,
+        device: th.device | str = "cpu",
+        trusted: bool = False,
+        custom_objects: dict[str, Any] | None = None,
+        decode_data: bool = True,
+    ):
+        self.path = path
+        self.raw = read_bytes(path, ".zip")
+        self.custom_objects = dict(custom_objects or {})
+        self.params: dict[str, Any] = {}
+        self.pytorch_variables: dict[str, Any] | None = None
+        try:
+            archive = zipfile.ZipFile(io.BytesIO(self.raw))
+        except (zipfile.BadZipFile, OSError, EOFError) as error:
+            raise ModelLoadError(path, "zip", f"it is not a valid zip file ({error}); it may be truncated.") from error
+        with archive:
+            names = archive.namelist()
+            for member in self.REQUIRED:
+                if member not in names:
+                    raise ModelLoadError(path, member, "this member is missing: the file is incomplete.")
+            members = {name: self._read_member(archive, name) for name in names}
+        self.data = self._decode_data(members["data"], trusted) if decode_data else {}
+        for name, content in members.items():
+            if os.path.splitext(name)[1] == ".pth":
+                self._load_tensors(name, content, device)
+
+    def _read_member(self, archive: zipfile.ZipFile, name: str) -> bytes:
+        try:
+            return archive.read(name)  # checks the member's CRC-32: a flipped byte fails here
+        except (zipfile.BadZipFile, OSError, EOFError, ValueError, RuntimeError) as error:
+            raise ModelLoadError(self.path, name, f"this member is damaged ({error}).") from error
+
+    def _decode_data(self, content: bytes, trusted: bool) -> dict[str, Any]:
+        """The JSON ``data`` member, each pickled entry decoded by :func:`safe_loads`."""
+        try:
+            entries = json.loads(content.decode())
+        except (UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise ModelLoadError(self.path, "data", f"it is not valid JSON ({error}).") from error
+        if not isinstance(entries, dict):
+            raise ModelLoadError(self.path, "data", "it is not a JSON object.")
+        decoded = {}
+        for key, item in entries.items():
+            if key in self.custom_objects or not (isinstance(item, dict) and ":serialized:" in item):
+                continue
+            part = f"data/{key}"
+            try:
+                raw = base64.b64decode(str(item[":serialized:"]).encode(), validate=True)
+            except (binascii.Error, ValueError) as error:
+                raise ModelLoadError(self.path, part, f"the base64 encoding is damaged ({error}).") from error
+            decoded[key] = safe_loads(raw, self.path, part, trusted)
+        return decoded
+
+    def _load_tensors(self, name: str, content: bytes, device: th.device | str) -> None:
+        try:
+            value = th.load(io.BytesIO(content), map_location=device, weights_only=True)
+        except Exception as error:  # torch raises many types for damaged or refused files
+            raise ModelLoadError(self.path, name, f"the tensors cannot be read ({error}).") from error
+        check_finite_tensors(value, self.path, name)
+        if name in ("pytorch_variables.pth", "tensors.pth"):
+            self.pytorch_variables = value
+        else:
+            self.params[os.path.splitext(name)[0]] = value
+
+    def sb3_custom_objects(self) -> dict[str, Any]:
+        """``custom_objects`` for SB3's ``load``: every pickled entry already decoded, so SB3 unpickles none."""
+        return {**self.data, **self.custom_objects}
+
+
+def load_vec_normalize(path: PathOrFile, venv: Any, trusted: bool = False) -> Any:
+    """``VecNormalize.load(path, venv)`` through the allow-list unpickler, with its statistics checked.
+
+    :param path: the ``vecnormalize.pkl`` file
+    :param venv: the ``VecEnv`` to wrap
+    :param trusted: unpickle with cloudpickle (only for files you made yourself: it can run code)
+    :return: the ``VecNormalize`` wrapper around ``venv``
+    :raises ModelLoadError: if the file is damaged, holds something else, has non-finite statistics or
+        statistics for observations of another shape
+    """
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    part = "VecNormalize statistics"
+    wrapper = load_pickle(path, part, trusted)
+    if not isinstance(wrapper, VecNormalize):
+        raise ModelLoadError(path, part, f"the file holds a {type(wrapper).__name__}, not a VecNormalize.")
+    statistics = {"ret_rms": getattr(wrapper, "ret_rms", None)}
+    obs_rms = getattr(wrapper, "obs_rms", None)
+    statistics.update(
+        {f"obs_rms/{k}": v for k, v in obs_rms.items()} if isinstance(obs_rms, dict) else {"obs_rms": obs_rms}
+    )
+    for name, rms in statistics.items():
+        if not isinstance(rms, RunningMeanStd):
+            raise ModelLoadError(path, f"{part}/{name}", "the running statistics are missing.")
+        if not (np.isfinite(rms.mean).all() and np.isfinite(rms.var).all() and np.isfinite(rms.count)):
+            raise ModelLoadError(path, f"{part}/{name}", "the running statistics contain NaN or inf values.")
+    wrapper.venv = None  # set_venv refuses a wrapper that already has one
+    try:
+        wrapper.set_venv(venv)
+    except (ValueError, AssertionError, AttributeError) as error:
+        raise ModelLoadError(path, part, f"it does not fit this env: {error}") from error
+    return wrapper
