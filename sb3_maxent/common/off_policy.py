@@ -16,7 +16,7 @@ from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
 from stable_baselines3.common.save_util import recursive_getattr
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, ReplayBufferSamples
 from stable_baselines3.common.utils import get_device, get_parameters_by_name, polyak_update
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 
@@ -27,6 +27,9 @@ from sb3_maxent.common.serialization import ModelArchive, ModelLoadError, check_
 from sb3_maxent.common.temperature import Temperature, check_ent_coef
 
 SelfMaxEntAlgorithm = TypeVar("SelfMaxEntAlgorithm", bound="MaxEntOffPolicyAlgorithm")
+
+#: Rules of ``predict`` for an ensemble outside data collection.
+ENSEMBLE_PREDICT_RULES = ("value", "first")
 
 
 class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
@@ -54,6 +57,11 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         (:mod:`sb3_maxent.common.entropies`)
     :param entropic_index: Tsallis' q (``entropy="tsallis"``)
     :param order: Rényi's order beta (``entropy="renyi"``)
+    :param n_policies: K, the number of policies of an ensemble (Chen & Peng 2019); 1 is no ensemble.
+        See :meth:`_setup_ensemble`.
+    :param ensemble_predict: how :meth:`predict` acts outside data collection with an ensemble:
+        ``"value"`` (the member whose deterministic action the critics value most, per state, acts) or
+        ``"first"`` (member 0 acts)
     :param kwargs: everything else goes to SB3's ``OffPolicyAlgorithm``
     """
 
@@ -71,9 +79,15 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         entropy: str = "shannon",
         entropic_index: float = 1.5,
         order: float = 2.0,
+        n_policies: int = 1,
+        ensemble_predict: str = "value",
         **kwargs: Any,
     ):
         check_ent_coef(ent_coef)
+        if int(n_policies) != n_policies or n_policies < 1:
+            raise ValueError(f"n_policies must be a positive integer (1: no ensemble), got {n_policies!r}")
+        if ensemble_predict not in ENSEMBLE_PREDICT_RULES:
+            raise ValueError(f"ensemble_predict={ensemble_predict!r}: use one of {ENSEMBLE_PREDICT_RULES}")
         make_entropy_measure(entropy, entropic_index, order)  # fails early on a bad measure
         if not (isinstance(target_entropy, str) and target_entropy == "auto"):
             parse_annealed(target_entropy, "target_entropy")
@@ -98,6 +112,9 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         self.target_entropy = target_entropy
         self.target_update_interval = int(target_update_interval)
         self.entropy, self.entropic_index, self.order = entropy, entropic_index, order
+        self.n_policies, self.ensemble_predict = int(n_policies), ensemble_predict
+        self._episode_members: np.ndarray | None = None
+        self._collecting = False
 
     # -- hooks for subclasses ---------------------------------------------------------------------
     def _default_target_entropy(self) -> float | str | AnnealedValue:
@@ -113,6 +130,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         self.entropy_measure = make_entropy_measure(self.entropy, self.entropic_index, self.order)
         super()._setup_model()
         self._create_aliases()
+        self._setup_ensemble()
         self._batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
         self._batch_norm_stats_target = get_parameters_by_name(self.critic_target, ["running_"])
         self._setup_temperature()
@@ -121,6 +139,126 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         self.actor = self.policy.actor
         self.critic = self.policy.critic
         self.critic_target = self.policy.critic_target
+
+    # -- ensembles of policies (Chen & Peng 2019, arXiv 1902.05551, after bootstrapped DQN) ----------
+    def _setup_ensemble(self) -> None:
+        """With ``n_policies = K > 1``: K actors, one replay buffer, shared critics and temperature.
+
+        Member 0 is the policy's ``actor``; members 1..K-1 live in ``policy.extra_actors`` (so the policy's
+        state dict and ``save`` hold them all), each with its own optimizer. Every gradient step updates
+        every member on the same batch against the shared critics, whose soft target averages the
+        members' soft values (the uniform mixture of the members, which is what collects the data). Each
+        episode of each env is played by one member drawn uniformly with a generator seeded by ``seed``.
+        """
+        self.actors = [self.actor] if hasattr(self, "actor") else []  # SoftDQN has no actor
+        if self.n_policies == 1:
+            return
+        if getattr(self, "exploration", None) is not None:
+            raise ValueError(f"exploration={self.exploration!r} does not combine with n_policies > 1 (yet)")
+        extra = []
+        for _ in range(self.n_policies - 1):
+            actor = self.policy.make_actor()
+            actor.optimizer = self.policy.optimizer_class(  # type: ignore[call-arg]
+                actor.parameters(), lr=self.lr_schedule(1), **self.policy.optimizer_kwargs
+            )
+            extra.append(actor)
+        self.policy.extra_actors = th.nn.ModuleList(extra)
+        self.actors = [self.actor, *extra]
+        # load() restores the generator saved with the model before it calls _setup_model
+        self._ensemble_rng = getattr(self, "_ensemble_rng", None) or np.random.default_rng(self.seed)
+
+    def _draw_members(self, env_indices: np.ndarray) -> None:
+        """Draw the member that plays the next episode of each env in ``env_indices``."""
+        if self._episode_members is None or len(self._episode_members) != self.n_envs:
+            self._episode_members = self._ensemble_rng.integers(self.n_policies, size=self.n_envs)
+        else:
+            self._episode_members[env_indices] = self._ensemble_rng.integers(self.n_policies, size=len(env_indices))
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> Any:
+        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        if self.n_policies > 1 and (reset_num_timesteps or self._episode_members is None):
+            self._draw_members(np.arange(self.n_envs))  # the env was reset: new episodes
+        return result
+
+    def _store_transition(
+        self,
+        replay_buffer: Any,
+        buffer_action: np.ndarray,
+        new_obs: Any,
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+        if self.n_policies > 1 and dones.any():
+            self._draw_members(np.flatnonzero(dones))
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: Any = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        self._collecting = True  # predict() acts with each env's member of the episode
+        try:
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+        finally:
+            self._collecting = False
+
+    def _ensemble_score(self, observations: PyTorchObs, actions: th.Tensor) -> th.Tensor:
+        """Value of ``actions`` (in the policy's action format) under the critics, shape (B,): min over critics."""
+        raise NotImplementedError
+
+    def _best_members(self, observation: Any) -> np.ndarray:
+        """Per state, the member whose deterministic action has the highest :meth:`_ensemble_score`."""
+        self.policy.set_training_mode(False)
+        obs_tensor, _ = self.policy.obs_to_tensor(observation)
+        with th.no_grad():
+            scores = th.stack([self._ensemble_score(obs_tensor, actor(obs_tensor, True)) for actor in self.actors])
+        return scores.argmax(dim=0).cpu().numpy()
+
+    def _members_predict(self, observation: Any, members: np.ndarray, deterministic: bool, **kwargs: Any) -> Any:
+        """SB3's ``predict`` with member ``members[i]`` acting on row i (each distinct member runs once)."""
+        per_member = {}
+        try:
+            for k in np.unique(members):
+                self.policy.actor = self.actors[k]
+                per_member[k] = super().predict(observation, deterministic=deterministic, **kwargs)
+        finally:
+            self.policy.actor = self.actors[0]
+        first = per_member[members[0]]
+        if len(per_member) == 1:
+            return first
+        actions = np.stack([per_member[k][0][i] for i, k in enumerate(members)])
+        return actions, first[1]
+
+    def predict(
+        self,
+        observation: Any,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """SB3's ``predict``; with an ensemble, the acting member follows ``ensemble_predict``.
+
+        During data collection each env's member of the episode acts. Otherwise ``"first"`` lets member
+        0 act and ``"value"`` the member whose deterministic action the (shared) critics value most at that
+        state, which then acts deterministically or samples as asked (EAC's value-based selection).
+        """
+        kwargs = dict(state=state, episode_start=episode_start)
+        if self.n_policies == 1 or (not self._collecting and self.ensemble_predict == "first"):
+            return super().predict(observation, deterministic=deterministic, **kwargs)
+        if self._collecting:
+            if self._episode_members is None:
+                self._draw_members(np.arange(self.n_envs))
+            members = self._episode_members
+        else:
+            members = self._best_members(observation)
+        return self._members_predict(observation, members, deterministic, **kwargs)
 
     def _setup_temperature(self) -> None:
         target = self._default_target_entropy() if self.target_entropy == "auto" else self.target_entropy
@@ -145,7 +283,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
 
     def _optimizers(self) -> list[th.optim.Optimizer]:
         """Optimizers whose learning rate follows ``learning_rate`` (the temperature's included, as in SB3)."""
-        optimizers = [self.actor.optimizer, self.critic.optimizer]
+        optimizers = [*(actor.optimizer for actor in self.actors), self.critic.optimizer]
         if self.temperature.optimizer is not None:
             optimizers.append(self.temperature.optimizer)
         return optimizers
@@ -176,6 +314,8 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         """``gradient_steps`` updates: the algorithm's :meth:`_gradient_step`, then alpha, then the targets."""
         self.policy.set_training_mode(True)
+        for actor in self.actors[1:]:
+            actor.set_training_mode(True)
         self._update_learning_rate(self._optimizers())
         progress_remaining = self._current_progress_remaining
         logs: dict[str, list[float]] = defaultdict(list)
@@ -225,6 +365,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         return [
             *super()._excluded_save_params(),
             "actor",
+            "actors",
             "critic",
             "critic_target",
             "temperature",
@@ -394,6 +535,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts = ["policy", "actor.optimizer", "critic.optimizer"]
+        state_dicts += [f"policy.extra_actors.{i}.optimizer" for i in range(self.n_policies - 1)]
         variables: list[str] = []
         if self.temperature.learned:
             state_dicts.append("temperature.optimizer")

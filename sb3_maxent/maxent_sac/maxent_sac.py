@@ -90,6 +90,10 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
     :param order: Rényi's order beta (``entropy="renyi"``, needs ``n_entropy_samples >= 2``)
     :param n_entropy_samples: actions sampled per state for the entropy estimate and the expected Q-value
         (1, SB3's, by default)
+    :param n_policies: K > 1 trains an ensemble of K actors with shared critics, one member acting per episode
+        (Chen & Peng 2019; see docs/guide/entropies.md, "Ensembles of policies")
+    :param ensemble_predict: ``predict`` rule of an ensemble: ``"value"`` (the critics choose the member per
+        state) or ``"first"`` (member 0)
     :param stats_window_size: window size for the rollout logging, in episodes
     :param tensorboard_log: the log location for TensorBoard (if None, no logging)
     :param policy_kwargs: additional arguments for the policy on creation
@@ -139,6 +143,8 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         entropic_index: float = 1.5,
         order: float = 2.0,
         n_entropy_samples: int = 1,
+        n_policies: int = 1,
+        ensemble_predict: str = "value",
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -169,6 +175,8 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
             entropy=entropy,
             entropic_index=entropic_index,
             order=order,
+            n_policies=n_policies,
+            ensemble_predict=ensemble_predict,
             policy_kwargs=policy_kwargs,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
@@ -241,42 +249,50 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         """All critics at (s, a), shape (B, n_critics)."""
         return th.cat(critic(observations, actions), dim=1)
 
-    def _repeat(self, observations: PyTorchObs) -> PyTorchObs:
-        """The batch stacked ``n_entropy_samples`` times, sample j's copy in rows ``j * B .. (j + 1) * B``."""
-        m = self.n_entropy_samples
+    def _repeat(self, observations: PyTorchObs, times: int | None = None) -> PyTorchObs:
+        """The batch stacked ``times`` (default: ``n_entropy_samples``) times, copy j in rows ``j*B .. (j+1)*B``."""
+        m = self.n_entropy_samples if times is None else times
         if m == 1:
             return observations
         if isinstance(observations, dict):
             return {key: th.cat([value] * m) for key, value in observations.items()}
         return th.cat([observations] * m)
 
-    def _sample_policy(self, observations: PyTorchObs) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    def _sample_policy(self, observations: PyTorchObs, actor: Actor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """``n_entropy_samples`` reparameterised actions per state: actions (M*B, D), log pi (M, B), H (B, 1)."""
-        actions, log_prob = self.actor.action_log_prob(self._repeat(observations))
+        actions, log_prob = actor.action_log_prob(self._repeat(observations))
         log_prob = log_prob.reshape(self.n_entropy_samples, -1)  # (M, B)
         return actions, log_prob, self.entropy_measure.sampled(log_prob).unsqueeze(-1)
+
+    def _ensemble_score(self, observations: PyTorchObs, actions: th.Tensor) -> th.Tensor:
+        return self._q_values(self.critic, observations, actions).min(dim=1).values
 
     def _gradient_step(
         self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float
     ) -> tuple[th.Tensor, dict[str, float]]:
         if self.use_sde:  # log_std may have changed since the last gradient step
-            self.actor.reset_noise()
+            for actor in self.actors:
+                actor.reset_noise()
         batch_size = replay_data.rewards.shape[0]
-        # Reparameterised actions at s (drawn first, as SB3 does); the actor does not change before its step
-        actions_pi, _, entropy = self._sample_policy(replay_data.observations)
+        n_samples = self.n_entropy_samples * len(self.actors)  # K members x M samples per state
+        # Reparameterised actions at s (drawn first, as SB3 does); the actors do not change before their step
+        samples = [self._sample_policy(replay_data.observations, actor) for actor in self.actors]
 
-        # Critic: soft Bellman target with sampled next actions
+        # Critic: soft Bellman target with sampled next actions; with an ensemble, the members' soft values
+        # are averaged (K*M samples of min_i Q and the mean of the members' entropies)
         with th.no_grad():
-            next_actions, _, next_entropy = self._sample_policy(replay_data.next_observations)
+            next_samples = [self._sample_policy(replay_data.next_observations, actor) for actor in self.actors]
             next_q_values = self._q_values(
-                self.critic_target, self._repeat(replay_data.next_observations), next_actions
+                self.critic_target,
+                self._repeat(replay_data.next_observations, n_samples),
+                th.cat([actions for actions, _, _ in next_samples]),
             )
             target_q_values = soft_target(
                 replay_data.rewards,
                 replay_data.dones,
                 discounts,
-                next_q_values.reshape(self.n_entropy_samples, batch_size, -1),  # (M, B, N)
-                next_entropy,
+                next_q_values.reshape(n_samples, batch_size, -1),  # (K*M, B, N)
+                th.stack([entropy for _, _, entropy in next_samples]).mean(dim=0),
                 ent_coef,
             )
         current_q_values = self._q_values(self.critic, replay_data.observations, replay_data.actions)
@@ -286,12 +302,20 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         loss_critic.backward()
         self.critic.optimizer.step()
 
-        # Actor: against the updated critics; only the actor's optimizer steps
-        q_values_pi = self._q_values(self.critic, self._repeat(replay_data.observations), actions_pi)
-        loss_actor = actor_loss(q_values_pi.reshape(self.n_entropy_samples, batch_size, -1), entropy, ent_coef)
-        self.actor.optimizer.zero_grad()
-        loss_actor.backward()
-        self.actor.optimizer.step()
+        # Actors: against the updated critics; each member's loss reaches only its own parameters
+        q_values_pi = self._q_values(
+            self.critic,
+            self._repeat(replay_data.observations, n_samples),
+            th.cat([actions for actions, _, _ in samples]),
+        ).reshape(len(self.actors), self.n_entropy_samples, batch_size, -1)  # (K, M, B, N)
+        losses_actor = [actor_loss(q_values_pi[k], entropy, ent_coef) for k, (_, _, entropy) in enumerate(samples)]
+        for actor in self.actors:
+            actor.optimizer.zero_grad()
+        th.stack(losses_actor).sum().backward()
+        for actor in self.actors:
+            actor.optimizer.step()
 
-        # the entropy estimate (Shannon, one sample: -log pi(a~|s)), for the temperature
-        return entropy.detach().flatten(), {"critic_loss": loss_critic.item(), "actor_loss": loss_actor.item()}
+        # the entropy estimate (Shannon, one sample: -log pi(a~|s)), members averaged, for the temperature
+        entropy = th.stack([entropy for _, _, entropy in samples]).mean(dim=0)
+        loss_actor = th.stack(losses_actor).mean().item()
+        return entropy.detach().flatten(), {"critic_loss": loss_critic.item(), "actor_loss": loss_actor}

@@ -8,7 +8,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, ReplayBufferSamples, Schedule
 
 from sb3_maxent.common.losses import critic_loss, discrete_actor_loss, discrete_soft_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm, check_discrete_action_space
@@ -92,6 +92,10 @@ class SACD(MaxEntOffPolicyAlgorithm):
         over the actions (:mod:`sb3_maxent.common.entropies`)
     :param entropic_index: Tsallis' q (``entropy="tsallis"``)
     :param order: Rényi's order beta (``entropy="renyi"``)
+    :param n_policies: K > 1 trains an ensemble of K actors with shared critics, one member acting per episode
+        (Chen & Peng 2019; see docs/guide/entropies.md, "Ensembles of policies")
+    :param ensemble_predict: ``predict`` rule of an ensemble: ``"value"`` (the critics choose the member per
+        state) or ``"first"`` (member 0)
     :param stats_window_size: window size for the rollout logging, in episodes
     :param tensorboard_log: the log location for TensorBoard (if None, no logging)
     :param policy_kwargs: additional arguments for the policy on creation (``net_arch``, ``n_critics``, ...)
@@ -134,6 +138,8 @@ class SACD(MaxEntOffPolicyAlgorithm):
         entropy: str = "shannon",
         entropic_index: float = 1.5,
         order: float = 2.0,
+        n_policies: int = 1,
+        ensemble_predict: str = "value",
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -164,6 +170,8 @@ class SACD(MaxEntOffPolicyAlgorithm):
             entropy=entropy,
             entropic_index=entropic_index,
             order=order,
+            n_policies=n_policies,
+            ensemble_predict=ensemble_predict,
             policy_kwargs=policy_kwargs,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
@@ -186,20 +194,26 @@ class SACD(MaxEntOffPolicyAlgorithm):
         n_actions = int(self.action_space.n)  # type: ignore[attr-defined]
         return discrete_target_entropy(self.entropy_measure.max_categorical(n_actions), self.target_entropy_ratio)
 
+    def _ensemble_score(self, observations: PyTorchObs, actions: th.Tensor) -> th.Tensor:
+        q_values = self.critic(observations).min(dim=1).values  # (B, A)
+        return q_values.gather(1, actions.long().view(-1, 1)).squeeze(1)
+
     def _gradient_step(
         self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float
     ) -> tuple[th.Tensor, dict[str, float]]:
-        # Critic: soft Bellman target with the exact expectation over next actions
+        # Critic: soft Bellman target with the exact expectation over next actions. With an ensemble the
+        # members' soft values are averaged: the target is linear in pi and in the entropy, so this is the
+        # target with the members' mean probabilities and mean entropy.
         with th.no_grad():
-            next_probs, next_log_probs = self.actor.action_probs(replay_data.next_observations)
+            next_policies = [actor.action_probs(replay_data.next_observations) for actor in self.actors]
             next_q_values = self.critic_target(replay_data.next_observations)  # (B, N, A)
             target_q_values = discrete_soft_target(
                 replay_data.rewards,
                 replay_data.dones,
                 discounts,
-                next_probs,
+                th.stack([probs for probs, _ in next_policies]).mean(dim=0),
                 next_q_values,
-                self.entropy_measure.categorical(next_log_probs),
+                th.stack([self.entropy_measure.categorical(log_probs) for _, log_probs in next_policies]).mean(0),
                 ent_coef,
             )
         q_values = self.critic(replay_data.observations)  # (B, N, A)
@@ -212,15 +226,22 @@ class SACD(MaxEntOffPolicyAlgorithm):
         loss_critic.backward()
         self.critic.optimizer.step()
 
-        # Actor: exact expectation over actions against the updated critics (held fixed)
-        probs, log_probs = self.actor.action_probs(replay_data.observations)
-        entropy = self.entropy_measure.categorical(log_probs)  # (B,), exact
+        # Actors: exact expectation over actions against the updated critics (held fixed)
         with th.no_grad():
             q_values_pi = self.critic(replay_data.observations)
-        loss_actor = discrete_actor_loss(probs, q_values_pi, entropy, ent_coef)
-        self.actor.optimizer.zero_grad()
-        loss_actor.backward()
-        self.actor.optimizer.step()
+        entropies, losses_actor = [], []
+        for actor in self.actors:
+            probs, log_probs = actor.action_probs(replay_data.observations)
+            entropy = self.entropy_measure.categorical(log_probs)  # (B,), exact
+            entropies.append(entropy)
+            losses_actor.append(discrete_actor_loss(probs, q_values_pi, entropy, ent_coef))
+        for actor in self.actors:
+            actor.optimizer.zero_grad()
+        th.stack(losses_actor).sum().backward()
+        for actor in self.actors:
+            actor.optimizer.step()
 
-        # the entropy of the batch's policy (before this actor step), for the temperature
-        return entropy.detach(), {"critic_loss": loss_critic.item(), "actor_loss": loss_actor.item()}
+        # the entropy of the batch's policy (before this actor step; members averaged), for the temperature
+        entropy = th.stack(entropies).mean(dim=0)
+        loss_actor = th.stack(losses_actor).mean().item()
+        return entropy.detach(), {"critic_loss": loss_critic.item(), "actor_loss": loss_actor}
