@@ -65,3 +65,20 @@ def test_soft_dqn_solves_cartpole():
     callback = EvalCallback(eval_env, callback_on_new_best=stop, n_eval_episodes=10, eval_freq=5_000, verbose=0)
     model.learn(budget, callback=callback)
     assert callback.best_mean_reward >= 475, f"best mean return {callback.best_mean_reward}"
+
+
+@pytest.mark.slow
+def test_maxent_sac_ensemble_solves_pendulum():
+    """An ensemble of 3 policies (shared critics, one member per episode) with zoo_configs/maxent_sac.yml:
+    mean return >= -250 over 10 deterministic episodes within 20k steps, evaluated every 2k steps with the
+    value-based predict rule (seed 0 passed at 4k steps, -148, when the test was written)."""
+    from sb3_maxent import MaxEntSAC
+
+    hyperparams = load_hyperparams("maxent_sac", "Pendulum-v1")
+    budget = hyperparams.pop("n_timesteps")
+    model = MaxEntSAC(hyperparams.pop("policy"), "Pendulum-v1", seed=0, n_policies=3, **hyperparams)
+    eval_env = Monitor(gym.make("Pendulum-v1"))
+    stop = StopTrainingOnRewardThreshold(reward_threshold=-250, verbose=0)
+    callback = EvalCallback(eval_env, callback_on_new_best=stop, n_eval_episodes=10, eval_freq=2_000, verbose=0)
+    model.learn(budget, callback=callback)
+    assert callback.best_mean_reward >= -250, f"best mean return {callback.best_mean_reward}"

@@ -1,0 +1,181 @@
+"""Optuna search spaces of the package's algorithms, with their entropy knobs, in rl_zoo3's form.
+
+Each algorithm has two functions, registered in rl_zoo3's ``HYPERPARAMS_SAMPLER`` and
+``HYPERPARAMS_CONVERTER``:
+
+- ``convert_<algo>_params(params)`` turns a trial's raw parameters (``trial.params``, what the study
+  stores) into a hyperparameter entry written as data, exactly as it would appear in
+  ``zoo_configs/<algo>.yml`` (``ent_coef: "auto"``, ``replay_buffer_class: EREReplayBuffer``, ...),
+- ``sample_<algo>_params(trial, n_actions, n_envs, additional_args)`` suggests the raw parameters and
+  returns that entry converted to constructor arguments (:func:`~sb3_maxent.zoo.hyperparams.convert_hyperparams`).
+
+So a stored trial always exports to the entry that was trained, and the export trains the same model.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import optuna
+
+from sb3_maxent.zoo.hyperparams import convert_hyperparams
+
+NET_ARCHS = {"small": [64, 64], "medium": [256, 256], "big": [400, 300]}
+
+
+def _suggest_common(trial: optuna.Trial, batch_pows: tuple[int, int] = (5, 9)) -> None:
+    trial.suggest_float("one_minus_gamma", 1e-4, 0.03, log=True)
+    trial.suggest_float("learning_rate", 1e-5, 2e-3, log=True)
+    trial.suggest_int("batch_size_pow", *batch_pows)
+    trial.suggest_int("train_freq", 1, 8)
+    trial.suggest_categorical("net_arch", list(NET_ARCHS))
+
+
+def _suggest_temperature(trial: optuna.Trial, learned: bool = True) -> None:
+    """Temperature mode and value: learned (with a target entropy), constant, or annealed 100-fold."""
+    modes = ["auto", "constant", "annealed"] if learned else ["constant", "annealed"]
+    mode = trial.suggest_categorical("ent_coef_mode", modes)
+    if mode != "auto":
+        trial.suggest_float("ent_coef_value", 1e-3, 1.0, log=True)
+
+
+def _suggest_entropy(trial: optuna.Trial) -> None:
+    measure = trial.suggest_categorical("entropy", ["shannon", "tsallis", "renyi"])
+    if measure == "tsallis":
+        trial.suggest_float("entropic_index", 1.1, 3.0)
+    elif measure == "renyi":
+        trial.suggest_float("order", 1.5, 4.0)
+
+
+def _convert_common(params: dict[str, Any]) -> dict[str, Any]:
+    train_freq = int(params["train_freq"])
+    return {
+        "gamma": 1.0 - params["one_minus_gamma"],
+        "learning_rate": params["learning_rate"],
+        "batch_size": 2 ** int(params["batch_size_pow"]),
+        "train_freq": train_freq,
+        "gradient_steps": train_freq,  # one gradient step per env step, as rl_zoo3 does
+        "policy_kwargs": {"net_arch": list(NET_ARCHS[params["net_arch"]])},
+    }
+
+
+def _convert_temperature(params: dict[str, Any]) -> dict[str, Any]:
+    mode = params["ent_coef_mode"]
+    if mode == "auto":
+        return {"ent_coef": "auto"}
+    value = float(params["ent_coef_value"])
+    if mode == "constant":
+        return {"ent_coef": value}
+    return {"ent_coef": f"exp_{value:.6g}_{value / 100:.6g}"}
+
+
+def _convert_entropy(params: dict[str, Any]) -> dict[str, Any]:
+    entry: dict[str, Any] = {"entropy": params.get("entropy", "shannon")}
+    if "entropic_index" in params:
+        entry["entropic_index"] = params["entropic_index"]
+    if "order" in params:
+        entry["order"] = params["order"]
+    return entry
+
+
+# -- SACD ---------------------------------------------------------------------------------------------
+def convert_sacd_params(params: dict[str, Any]) -> dict[str, Any]:
+    """SACD: common knobs, tau, temperature (with ``target_entropy_ratio`` when learned), entropy measure."""
+    entry = {**_convert_common(params), "tau": params["tau"], **_convert_temperature(params)}
+    if "target_entropy_ratio" in params:
+        entry["target_entropy_ratio"] = params["target_entropy_ratio"]
+    return {**entry, **_convert_entropy(params)}
+
+
+def sample_sacd_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    _suggest_common(trial)
+    trial.suggest_float("tau", 1e-3, 0.08, log=True)
+    _suggest_temperature(trial)
+    if trial.params["ent_coef_mode"] == "auto":
+        trial.suggest_float("target_entropy_ratio", 0.1, 0.9)
+    _suggest_entropy(trial)
+    return convert_hyperparams(convert_sacd_params(trial.params))
+
+
+# -- MaxEntSAC ----------------------------------------------------------------------------------------
+REPLAY_BUFFERS = {
+    "uniform": None,
+    "ere": "EREReplayBuffer",
+    "per": "PrioritizedReplayBuffer",
+    "per_ere": "PrioritizedEREReplayBuffer",
+}
+
+
+def convert_maxent_sac_params(params: dict[str, Any]) -> dict[str, Any]:
+    """MaxEntSAC: common knobs, tau, temperature (a learned one with the measure's default target entropy),
+    entropy measure, replay buffer (uniform, ERE with its eta0, PER with its alpha, or both)."""
+    entry = {**_convert_common(params), "tau": params["tau"], **_convert_temperature(params)}
+    entry.update(_convert_entropy(params))
+    if entry["entropy"] == "renyi":
+        entry["n_entropy_samples"] = 8  # Rényi needs >= 2 samples per state
+    buffer = REPLAY_BUFFERS[params.get("replay", "uniform")]
+    if buffer is not None:
+        entry["replay_buffer_class"] = buffer
+        kwargs = {}
+        if "eta0" in params:
+            kwargs["eta0"] = params["eta0"]
+        if "per_alpha" in params:
+            kwargs["alpha"] = params["per_alpha"]
+        entry["replay_buffer_kwargs"] = kwargs
+    return entry
+
+
+def _sample_maxent_sac(trial: optuna.Trial, replays: list[str]) -> dict[str, Any]:
+    _suggest_common(trial, batch_pows=(6, 9))
+    trial.suggest_float("tau", 1e-3, 0.08, log=True)
+    _suggest_temperature(trial)
+    _suggest_entropy(trial)
+    replay = trial.suggest_categorical("replay", replays)
+    if replay in ("ere", "per_ere"):
+        trial.suggest_float("eta0", 0.99, 0.999)
+    if replay in ("per", "per_ere"):
+        trial.suggest_float("per_alpha", 0.3, 0.8)
+    return convert_hyperparams(convert_maxent_sac_params(trial.params))
+
+
+def sample_maxent_sac_params(
+    trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict
+) -> dict[str, Any]:
+    return _sample_maxent_sac(trial, list(REPLAY_BUFFERS))
+
+
+def sample_sac_ere_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """The ``sac_ere`` preset: MaxEntSAC's space with the replay fixed to ERE (its eta0 tuned)."""
+    return _sample_maxent_sac(trial, ["ere"])
+
+
+# -- SoftDQN ------------------------------------------------------------------------------------------
+def convert_soft_dqn_params(params: dict[str, Any]) -> dict[str, Any]:
+    """SoftDQN: common knobs, hard target updates every ``target_update_interval`` steps, constant or
+    annealed temperature (a learned one is refused by SoftDQN)."""
+    entry = _convert_common(params)
+    entry["target_update_interval"] = int(params["target_update_interval"])
+    return {**entry, **_convert_temperature(params)}
+
+
+def sample_soft_dqn_params(
+    trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict
+) -> dict[str, Any]:
+    _suggest_common(trial)
+    trial.suggest_categorical("target_update_interval", [1, 100, 1000, 5000])
+    _suggest_temperature(trial, learned=False)
+    return convert_hyperparams(convert_soft_dqn_params(trial.params))
+
+
+SAMPLERS = {
+    "sacd": sample_sacd_params,
+    "maxent_sac": sample_maxent_sac_params,
+    "sac_ere": sample_sac_ere_params,
+    "soft_dqn": sample_soft_dqn_params,
+}
+CONVERTERS = {
+    "sacd": convert_sacd_params,
+    "maxent_sac": convert_maxent_sac_params,
+    "sac_ere": convert_maxent_sac_params,
+    "soft_dqn": convert_soft_dqn_params,
+}
