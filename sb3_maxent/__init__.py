@@ -24,3 +24,8 @@ __all__ = [
     "Temperature",
     "__version__",
 ]
+
+# rl_zoo3's registries (ALGOS, HYPERPARAMS_SAMPLER, HYPERPARAMS_CONVERTER) learn the package's zoo keys
+from sb3_maxent.zoo.registry import register as _register_with_rl_zoo3
+
+_register_with_rl_zoo3()

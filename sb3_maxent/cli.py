@@ -17,14 +17,17 @@ from typing import Any
 
 from sb3_maxent.common.checks import NonFiniteValueError
 from sb3_maxent.common.serialization import ModelLoadError
-from sb3_maxent.zoo.hyperparams import ConfigError, convert_hyperparams, load_hyperparams, parse_literal
+from sb3_maxent.zoo.hyperparams import (
+    ConfigError,
+    check_keys,
+    convert_hyperparams,
+    load_hyperparams,
+    parse_literal,
+)
+from sb3_maxent.zoo.registry import ALGO_CLASSES
 
 #: Zoo keys (as in rl_zoo3's ALGOS) of the package's algorithms.
-ALGOS: dict[str, str] = {
-    "sacd": "sb3_maxent.SACD",
-    "maxent_sac": "sb3_maxent.MaxEntSAC",
-    "soft_dqn": "sb3_maxent.SoftDQN",
-}
+ALGOS: dict[str, str] = {key: f"sb3_maxent.{name}" for key, name in ALGO_CLASSES.items()}
 
 
 class UsageError(Exception):
@@ -78,8 +81,11 @@ def train(args: argparse.Namespace) -> int:
         gym.spec(args.env)
     except gym.error.Error:
         raise UsageError(f"unknown --env {args.env!r}: not a registered Gymnasium id") from None
+    if getattr(args, "optimize_hyperparameters", False):
+        return tune(args)
     hyperparams = load_hyperparams(args.algo, args.env, conf_file=args.conf_file)
     hyperparams = convert_hyperparams({**hyperparams, **_key_values(args.hyperparams)})
+    check_keys(algo_class, hyperparams)
     n_timesteps = int(args.n_timesteps if args.n_timesteps > 0 else hyperparams.pop("n_timesteps", 100_000))
     hyperparams.pop("n_timesteps", None)
     policy = hyperparams.pop("policy", "MlpPolicy")
@@ -117,6 +123,84 @@ def train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_env(env_id: str) -> None:
+    import gymnasium as gym
+
+    if "Bullet" in env_id:
+        import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
+    try:
+        gym.spec(env_id)
+    except gym.error.Error:
+        raise UsageError(f"unknown --env {env_id!r}: not a registered Gymnasium id") from None
+
+
+def tune(args: argparse.Namespace) -> int:
+    from sb3_maxent.zoo import tuning
+
+    _algo_class(args.algo)
+    _check_env(args.env)
+    options = {
+        "algo": args.algo,
+        "env": args.env,
+        "log_folder": args.log_folder,
+        "conf_file": args.conf_file,
+        "hyperparams": _key_values(args.hyperparams),
+        "n_timesteps": args.n_timesteps,
+        "eval_episodes": args.eval_episodes,
+        "seed": args.seed,
+        "verbose": args.verbose,
+        "check_finite": args.check_finite,
+        "num_threads": max(args.num_threads, 1),
+        "progress": args.progress,
+        "storage": args.storage,
+        "study_name": args.study_name,
+        "n_trials": args.n_trials,
+        "max_total_trials": args.max_total_trials,
+        "n_jobs": args.n_jobs,
+        "sampler": args.sampler,
+        "pruner": args.pruner,
+        "n_startup_trials": args.n_startup_trials,
+        "n_evaluations": args.n_evaluations,
+        "heartbeat_interval": args.heartbeat_interval,
+        "grace_period": args.grace_period,
+        "vec_env": args.vec_env,
+    }
+    # the zoo reads the entry when the study is created: refuse bad keys and values here, on one line
+    hyperparams = load_hyperparams(args.algo, args.env, conf_file=args.conf_file)
+    check_keys(_algo_class(args.algo), convert_hyperparams({**hyperparams, **options["hyperparams"]}))
+    tuning.tune(options)
+    return 0
+
+
+def export(args: argparse.Namespace) -> int:
+    import optuna
+
+    from sb3_maxent.zoo import tuning
+
+    url = tuning.storage_url(args.storage, args.log_folder, args.algo)
+    name = args.study_name or f"{args.algo}-{args.env}"
+    try:
+        study = optuna.load_study(study_name=name, storage=url)
+    except KeyError:
+        raise UsageError(f"no study {name!r} in {tuning.redact(url)}") from None
+    try:
+        texts = tuning.export(study, top=args.top)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    out = Path(args.output)
+    if args.top == 1:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(texts[0])
+        print(f"Wrote {out}")
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        for rank, text in enumerate(texts, start=1):
+            path = out / f"{args.algo}_{args.env}_rank{rank}.yml"
+            path.write_text(text)
+            print(f"Wrote {path}")
+    return 0
+
+
 def gridworld(args: argparse.Namespace) -> int:
     from sb3_maxent.tabular.demo import TEMPERATURE_EXPERIMENTS, draw, summary_table, train_agent
 
@@ -141,10 +225,7 @@ def gridworld(args: argparse.Namespace) -> int:
     return 0
 
 
-def make_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="sb3-maxent", description="Maximum-entropy RL with Stable-Baselines3")
-    commands = parser.add_subparsers(dest="command", required=True)
-    p = commands.add_parser("train", help="train an agent from zoo_configs/<algo>.yml")
+def _add_train_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--algo", required=True, help=f"algorithm ({', '.join(sorted(ALGOS))})")
     p.add_argument("--env", required=True, help="Gymnasium environment id")
     p.add_argument("-n", "--n-timesteps", type=int, default=-1, help="overrides n_timesteps of the config")
@@ -168,7 +249,49 @@ def make_parser() -> argparse.ArgumentParser:
         action="store_false",
         help="do not check observations, rewards and actions for NaN/inf at every step (a little faster)",
     )
+
+
+def _add_tuning_flags(p: argparse.ArgumentParser) -> None:
+    """rl_zoo3's tuning flags, plus the heartbeat settings."""
+    p.add_argument(
+        "-optimize", "--optimize-hyperparameters", action="store_true", help="tune instead of train (as the zoo)"
+    )
+    p.add_argument("--storage", default=None, help="optuna storage URL (default: SQLite in the log folder)")
+    p.add_argument("--study-name", default=None, help="study to create or join (default: <algo>-<env>)")
+    p.add_argument("--n-trials", type=int, default=10, help="trials run by each worker")
+    p.add_argument("--max-total-trials", type=int, default=None, help="budget of the whole study, over all workers")
+    p.add_argument("--n-jobs", type=int, default=1, help="worker processes on this machine")
+    p.add_argument("--sampler", default="tpe", choices=["random", "tpe", "cmaes"], help="optuna sampler")
+    p.add_argument("--pruner", default="median", choices=["halving", "median", "none"], help="optuna pruner")
+    p.add_argument("--n-startup-trials", type=int, default=5, help="random trials before the sampler starts")
+    p.add_argument("--n-evaluations", type=int, default=2, help="evaluations per trial, for pruning")
+    p.add_argument("--heartbeat-interval", type=int, default=60, help="seconds between a worker's heartbeats")
+    p.add_argument("--grace-period", type=int, default=120, help="seconds without heartbeat before a trial is failed")
+    p.add_argument("--vec-env", default="dummy", choices=["dummy", "subproc"], help="VecEnv type of the trials")
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="sb3-maxent", description="Maximum-entropy RL with Stable-Baselines3")
+    commands = parser.add_subparsers(dest="command", required=True)
+    p = commands.add_parser("train", help="train an agent from zoo_configs/<algo>.yml (-optimize: tune)")
+    _add_train_flags(p)
+    _add_tuning_flags(p)
     p.set_defaults(func=train)
+
+    p = commands.add_parser("tune", help="tune hyperparameters with optuna (SQLite, or --storage for many machines)")
+    _add_train_flags(p)
+    _add_tuning_flags(p)
+    p.set_defaults(func=tune)
+
+    p = commands.add_parser("export", help="write the best trial(s) of a study as zoo_configs entries")
+    p.add_argument("--algo", required=True, help=f"algorithm ({', '.join(sorted(ALGOS))})")
+    p.add_argument("--env", required=True, help="Gymnasium environment id")
+    p.add_argument("-f", "--log-folder", default="logs", help="where the default SQLite study lives")
+    p.add_argument("--storage", default=None, help="optuna storage URL (default: SQLite in the log folder)")
+    p.add_argument("--study-name", default=None, help="default: <algo>-<env>")
+    p.add_argument("--top", type=int, default=1, help="export the best N trials (N > 1: -o is a folder)")
+    p.add_argument("-o", "--output", default="tuned.yml", help="file to write (a folder with --top > 1)")
+    p.set_defaults(func=export)
 
     p = commands.add_parser("gridworld", help="tabular demonstration of how entropy changes exploration")
     p.add_argument("--agents", default="egreedy,softmax,soft", help="comma-separated: egreedy, softmax, soft")

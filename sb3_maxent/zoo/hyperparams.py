@@ -95,8 +95,32 @@ def learning_rate_schedule(spec: str) -> AnnealedValue:
         raise ConfigError(str(error)) from None
 
 
+def read_entry(path: str | Path, env_id: str, is_atari: bool = False) -> dict[str, Any]:
+    """The raw entry for ``env_id`` in a hyperparameter file (data, nothing converted).
+
+    The env's key is used when present, else ``atari`` for Atari games, else ``default``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"no hyperparameter file {path}: pass --conf-file or create zoo_configs/<algo>.yml")
+    with open(path) as file:
+        try:
+            configs = yaml.load(file, Loader=_ConfigLoader) or {}  # noqa: S506 (a SafeLoader subclass)
+        except yaml.YAMLError as error:
+            raise ConfigError(f"{path} is not valid YAML: {error}") from None
+    if not isinstance(configs, dict):
+        raise ConfigError(f"{path} must map env ids to hyperparameters")
+    for key in (env_id, "atari" if is_atari else None, "default"):
+        if key is not None and key in configs:
+            entry = configs[key]
+            if not isinstance(entry, dict):
+                raise ConfigError(f"{path}: the entry {key!r} must be a mapping of hyperparameters")
+            return dict(entry)
+    raise ConfigError(f"{path} has no entry for {env_id!r} and no 'default' entry")
+
+
 def load_hyperparams(algo: str, env_id: str, conf_file: str | Path | None = None) -> dict[str, Any]:
-    """Hyperparameters for ``env_id`` from ``zoo_configs/<algo>.yml`` (or ``conf_file``).
+    """Hyperparameters for ``env_id`` from ``zoo_configs/<algo>.yml`` (or ``conf_file``), converted.
 
     The env's key is used when present, else ``default``. ``policy_kwargs`` written as a string is read
     with :func:`parse_literal`.
@@ -104,20 +128,82 @@ def load_hyperparams(algo: str, env_id: str, conf_file: str | Path | None = None
     :return: the hyperparameters, including ``n_timesteps`` and ``policy`` when the file sets them
     """
     path = Path(conf_file) if conf_file is not None else CONFIG_DIR / f"{algo}.yml"
-    if not path.is_file():
+    if conf_file is None and not path.is_file():
         raise ConfigError(f"no hyperparameter file {path}: pass --conf-file or create zoo_configs/{algo}.yml")
-    with open(path) as file:
-        try:
-            configs = yaml.load(file, Loader=_ConfigLoader) or {}  # noqa: S506 (a SafeLoader subclass)
-        except yaml.YAMLError as error:
-            raise ConfigError(f"{path} is not valid YAML: {error}") from None
-    if env_id in configs:
-        hyperparams = dict(configs[env_id])
-    elif "default" in configs:
-        hyperparams = dict(configs["default"])
-    else:
-        raise ConfigError(f"{path} has no entry for {env_id!r} and no 'default' entry")
-    return convert_hyperparams(hyperparams)
+    return convert_hyperparams(read_entry(path, env_id))
+
+
+#: Keys of a zoo entry that are not constructor arguments (rl_zoo3's ExperimentManager reads them).
+ZOO_KEYS = frozenset(
+    {
+        "n_timesteps",
+        "policy",
+        "n_envs",
+        "normalize",
+        "normalize_kwargs",
+        "env_wrapper",
+        "vec_env_wrapper",
+        "frame_stack",
+        "callback",
+        "monitor_kwargs",
+        "env_kwargs",
+    }
+)
+
+
+def check_keys(algo_class: type, hyperparams: dict[str, Any]) -> None:
+    """Refuse keys that are neither constructor arguments of ``algo_class`` nor zoo keys, suggesting the closest."""
+    import difflib
+    import inspect
+
+    accepted = {name for name in inspect.signature(algo_class.__init__).parameters if name not in ("self", "env")}
+    accepted = (accepted - {"policy", "_init_setup_model", "kwargs", "args"}) | ZOO_KEYS
+    for key in hyperparams:
+        if key not in accepted:
+            close = difflib.get_close_matches(key, sorted(accepted), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(f"unknown hyperparameter {key!r} for {algo_class.__name__}{hint}")
+
+
+#: Module prefixes whose classes a config may name as env_wrapper, vec_env_wrapper or callback.
+WRAPPER_MODULES = (
+    "gymnasium.wrappers",
+    "stable_baselines3.common",
+    "sb3_maxent",
+    "rl_zoo3.wrappers",
+    "rl_zoo3.callbacks",
+)
+
+
+def _checked_class_name(name: str, key: str) -> None:
+    """``env_wrapper`` / ``vec_env_wrapper`` / ``callback`` names: a class of an allowed module, of the right kind."""
+    import importlib
+
+    import gymnasium as gym
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    module_name, _, class_name = name.rpartition(".")
+    if not module_name.startswith(WRAPPER_MODULES):
+        raise ConfigError(f"{key} {name!r} is not allowed: use a class from {', '.join(WRAPPER_MODULES)}")
+    try:
+        obj = getattr(importlib.import_module(module_name), class_name)
+    except (ImportError, AttributeError):
+        raise ConfigError(f"{key} {name!r} does not exist") from None
+    bases = {"env_wrapper": gym.Wrapper, "vec_env_wrapper": VecEnvWrapper, "callback": BaseCallback}[key]
+    if not (isinstance(obj, type) and issubclass(obj, bases)):
+        raise ConfigError(f"{key} {name!r} is not a {bases.__name__} subclass")
+
+
+def _check_wrappers(key: str, value: Any) -> None:
+    """rl_zoo3's forms: a name, a {name: kwargs} mapping, or a list of either."""
+    items = value if isinstance(value, list) else [value]
+    for item in items:
+        names = list(item) if isinstance(item, dict) else [item]
+        for name in names:
+            if not isinstance(name, str):
+                raise ConfigError(f"{key} must name classes as strings, got {name!r}")
+            _checked_class_name(name, key)
 
 
 def _replay_buffer_classes() -> dict[str, type]:
@@ -139,9 +225,19 @@ def convert_hyperparams(hyperparams: dict[str, Any]) -> dict[str, Any]:
     - whole floats for integer arguments (``1e5`` steps) become ints.
     """
     hyperparams = dict(hyperparams)
-    for key in ("policy_kwargs", "normalize"):
+    for key in ("policy_kwargs", "normalize", "replay_buffer_kwargs", "monitor_kwargs", "env_kwargs"):
         if isinstance(hyperparams.get(key), str):
             hyperparams[key] = parse_literal(hyperparams[key])
+    policy = hyperparams.get("policy")
+    if policy is not None and not (
+        isinstance(policy, str) and policy in ("MlpPolicy", "CnnPolicy", "MultiInputPolicy")
+    ):
+        raise ConfigError(f"policy {policy!r} is not allowed: use MlpPolicy, CnnPolicy or MultiInputPolicy")
+    for key in ("env_wrapper", "vec_env_wrapper", "callback"):
+        if hyperparams.get(key) is not None:
+            _check_wrappers(key, hyperparams[key])
+    if isinstance(hyperparams.get("train_freq"), list):
+        hyperparams["train_freq"] = tuple(hyperparams["train_freq"])
     if isinstance(hyperparams.get("learning_rate"), str):
         hyperparams["learning_rate"] = learning_rate_schedule(hyperparams["learning_rate"])
     if isinstance(hyperparams.get("replay_buffer_class"), str):

@@ -138,9 +138,7 @@ def _sample_maxent_sac(trial: optuna.Trial, replays: list[str]) -> dict[str, Any
     return convert_hyperparams(convert_maxent_sac_params(trial.params))
 
 
-def sample_maxent_sac_params(
-    trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict
-) -> dict[str, Any]:
+def sample_maxent_sac_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
     return _sample_maxent_sac(trial, list(REPLAY_BUFFERS))
 
 
@@ -158,9 +156,7 @@ def convert_soft_dqn_params(params: dict[str, Any]) -> dict[str, Any]:
     return {**entry, **_convert_temperature(params)}
 
 
-def sample_soft_dqn_params(
-    trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict
-) -> dict[str, Any]:
+def sample_soft_dqn_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
     _suggest_common(trial)
     trial.suggest_categorical("target_update_interval", [1, 100, 1000, 5000])
     _suggest_temperature(trial, learned=False)

@@ -1,0 +1,96 @@
+"""rl_zoo3's ``ExperimentManager`` with the package's rules: configs are data, trials fail cleanly.
+
+Differences from rl_zoo3's class (everything else, the env creation, the evaluation and pruning
+callbacks, the objective, is rl_zoo3's):
+
+- the default config is ``zoo_configs/<algo>.yml``,
+- hyperparameter files and ``--hyperparams`` values are read by :mod:`sb3_maxent.zoo.hyperparams`
+  (safe YAML, literals only, allow-listed class names, unknown keys refused with a suggestion), so
+  rl_zoo3's ``eval`` of strings never sees a string,
+- every env is wrapped in :class:`~sb3_maxent.common.checks.VecCheckFinite` unless ``check_finite=False``,
+- :meth:`objective` stores why a trial failed or was pruned on the trial (``fail_reason``) and turns a
+  NaN or infinite result into a failure, so it can never become the best trial.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from typing import Any
+
+import optuna
+from rl_zoo3.exp_manager import ExperimentManager
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_maxent.common.checks import VecCheckFinite
+from sb3_maxent.zoo.hyperparams import CONFIG_DIR, check_keys, convert_hyperparams, read_entry
+from sb3_maxent.zoo.registry import algo_class, register
+
+
+class NonFiniteObjectiveError(RuntimeError):
+    """A trial's evaluation return was NaN or infinite."""
+
+
+class MaxEntExperimentManager(ExperimentManager):
+    """:class:`rl_zoo3.exp_manager.ExperimentManager` for the package's algorithms.
+
+    :param check_finite: wrap every env in ``VecCheckFinite``
+    (the other parameters are rl_zoo3's; ``hyperparams`` must be data, as parsed from ``--hyperparams``)
+    """
+
+    def __init__(
+        self,
+        args: Any,
+        algo: str,
+        env_id: str,
+        log_folder: str,
+        config: str | None = None,
+        check_finite: bool = True,
+        **kwargs: Any,
+    ):
+        register()
+        config = config or str(CONFIG_DIR / f"{algo}.yml")
+        super().__init__(args, algo, env_id, log_folder, config=config, **kwargs)
+        self.check_finite = check_finite
+
+    def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        raw = read_entry(self.config, self.env_name.gym_id, is_atari=self._is_atari)
+        if self.storage and self.study_name and self.trial_id is not None:
+            raw.update(self.load_trial(self.storage, self.study_name, self.trial_id))
+        raw.update(self.custom_hyperparams or {})
+        check_keys(algo_class(self.algo), raw)
+        saved = OrderedDict((key, raw[key]) for key in sorted(raw))
+        if self.verbose > 0:
+            print(f"Hyperparameters from {self.config} (tuned ones are overridden): {dict(saved)}")
+        return convert_hyperparams(raw), saved
+
+    def create_log_folder(self) -> None:
+        if not self.optimize_hyperparameters:  # trials keep no run folder of their own
+            super().create_log_folder()
+
+    @staticmethod
+    def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
+        # convert_hyperparams has already turned schedule strings into callables
+        return hyperparams
+
+    def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
+        # trials write no monitor files (they would fill a run folder per worker)
+        no_log = no_log or self.optimize_hyperparameters
+        env = super().create_envs(n_envs, eval_env=eval_env, no_log=no_log)
+        return VecCheckFinite(env, env_id=self.env_name.gym_id) if self.check_finite else env
+
+    def objective(self, trial: optuna.Trial) -> float:
+        try:
+            value = super().objective(trial)
+        except optuna.TrialPruned as pruned:
+            cause = pruned.__cause__
+            reason = f"{type(cause).__name__}: {cause}" if cause is not None else "pruned by the pruner"
+            trial.set_user_attr("fail_reason", f"pruned: {reason}"[:1000])
+            raise
+        except Exception as error:
+            trial.set_user_attr("fail_reason", f"{type(error).__name__}: {error}"[:1000])
+            raise
+        if not math.isfinite(value):
+            trial.set_user_attr("fail_reason", f"the evaluation return was {value}")
+            raise NonFiniteObjectiveError(f"trial {trial.number}: the evaluation return was {value}")
+        return value

@@ -1,0 +1,305 @@
+"""Hyperparameter tuning with optuna, from one process on SQLite to many machines on one PostgreSQL study.
+
+    sb3-maxent tune --algo sacd --env CartPole-v1 --n-trials 20 -n 20000            # SQLite in logs/
+    sb3-maxent tune --algo sacd --env CartPole-v1 --n-trials 20 --n-jobs 4          # 4 worker processes
+    sb3-maxent tune ... --storage postgresql://user@db-host/optuna --study-name sacd-cartpole   # any machine
+    sb3-maxent export --algo sacd --env CartPole-v1 --storage ... --study-name ... -o tuned.yml
+
+- **Storage.** ``--storage`` is an SQLAlchemy URL (``sqlite:///...``, ``postgresql://...``,
+  ``mysql+pymysql://...``); without it, ``sqlite:///<log folder>/<algo>/optuna.db``. A password can be
+  left out of the URL and given in the ``SB3_MAXENT_STORAGE_PASSWORD`` environment variable; the
+  package never writes it to a file or to the study (URLs are printed and stored with ``***``).
+- **Workers.** ``--n-jobs N`` starts N worker *processes* (not threads) on the study; more workers on
+  other machines join with the same ``--storage`` and ``--study-name``. Re-running a command resumes
+  the study.
+- **Budget.** ``--n-trials`` trials per worker, as in rl_zoo3; ``--max-total-trials B`` stops every
+  worker once B trials of the study are complete, pruned or running (a trial started beyond B by a race
+  between workers fails at once with the reason ``budget reached``).
+- **Dead workers.** Heartbeats are on (``--heartbeat-interval``, ``--grace-period``): a trial whose
+  worker stopped beating (killed, machine lost) is marked failed by the next worker and retried once
+  with the same parameters.
+- **Sampling.** ``--seed S`` seeds the sampler of local worker i with S + i (reproducible on one
+  machine); without it each process seeds from fresh entropy, so workers started with the same
+  command on many machines never draw the same parameters.
+- **Bad trials.** A trial that raises, or whose evaluation return is NaN or infinite, fails with the
+  reason in its ``fail_reason`` user attribute, and the study goes on; failed trials are never the best.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+import optuna
+import yaml
+from optuna.storages import RDBStorage
+from optuna.trial import TrialState
+
+PASSWORD_ENV = "SB3_MAXENT_STORAGE_PASSWORD"  # noqa: S105 (the name of the variable, not a password)
+LIVE_STATES = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING)
+
+
+class BudgetReached(RuntimeError):
+    """The study already has ``max_total_trials`` live trials."""
+
+
+def redact(url: str) -> str:
+    """The URL with its password replaced by ``***`` (for messages, files and the study's attributes)."""
+    from sqlalchemy.engine import make_url
+
+    try:
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:  # not an SQLAlchemy URL: print nothing of it that could be secret
+        return "<storage>"
+
+
+def storage_url(storage: str | None, log_folder: str, algo: str) -> str:
+    """The storage URL to connect to: ``--storage`` (with the password from the environment when the URL
+    has none), else SQLite in the log folder."""
+    if storage is None:
+        path = Path(log_folder, algo, "optuna.db").resolve()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return f"sqlite:///{path}"
+    from sqlalchemy.engine import make_url
+
+    url = make_url(storage)
+    if url.password is None and os.environ.get(PASSWORD_ENV):
+        url = url.set(password=os.environ[PASSWORD_ENV])
+    return url.render_as_string(hide_password=False)
+
+
+def _retrying(make: Any, attempts: int = 10) -> Any:
+    """``make()``, retried: workers that start together race to create the schema and the study."""
+    from sqlalchemy.exc import IntegrityError, OperationalError
+
+    for attempt in range(attempts):
+        try:
+            return make()
+        except (IntegrityError, OperationalError, optuna.exceptions.DuplicatedStudyError):
+            if attempt == attempts - 1:
+                raise
+            time.sleep(0.5 + 0.5 * attempt)
+    raise AssertionError("unreachable")
+
+
+def make_storage(url: str, heartbeat_interval: int = 60, grace_period: int = 120) -> RDBStorage:
+    """An RDB storage with heartbeats and one retry of trials whose worker died."""
+    return _retrying(lambda: _make_storage(url, heartbeat_interval, grace_period))
+
+
+def _make_storage(url: str, heartbeat_interval: int, grace_period: int) -> RDBStorage:
+    engine_kwargs = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {"pool_pre_ping": True}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        if hasattr(optuna.storages, "RetryHeartbeatStaleTrialCallback"):  # optuna >= 4.9
+            retry = {"heartbeat_stale_trial_callback": optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=1)}
+        else:
+            retry = {"failed_trial_callback": optuna.storages.RetryFailedTrialCallback(max_retry=1)}
+        return RDBStorage(
+            url,
+            engine_kwargs=engine_kwargs,
+            heartbeat_interval=heartbeat_interval,
+            grace_period=grace_period,
+            **retry,
+        )
+
+
+STALE_REASON = "its worker stopped sending heartbeats (killed or lost)"
+
+
+def _options_manager(options: dict[str, Any], url: str, worker: int) -> Any:
+    from sb3_maxent.zoo.exp_manager import MaxEntExperimentManager
+
+    saved_args = argparse.Namespace(**{**options, "storage": redact(url)})
+    manager = MaxEntExperimentManager(
+        saved_args,
+        options["algo"],
+        options["env"],
+        options["log_folder"],
+        config=options.get("conf_file"),
+        check_finite=options.get("check_finite", True),
+        n_timesteps=options.get("n_timesteps", -1),
+        eval_freq=-1,
+        n_eval_episodes=options.get("eval_episodes", 5),
+        hyperparams=options.get("hyperparams") or {},
+        optimize_hyperparameters=True,
+        storage=url,
+        study_name=options["study_name"],
+        n_trials=options.get("n_trials", 10),
+        sampler=options.get("sampler", "tpe"),
+        pruner=options.get("pruner", "median"),
+        n_startup_trials=options.get("n_startup_trials", 5),
+        n_evaluations=options.get("n_evaluations", 2),
+        # the sampler's seed: workers must not draw the same parameters, so each local worker gets its own
+        # seed, and without --seed every process draws from fresh entropy (many machines, same command)
+        seed=None if options.get("seed") is None else options["seed"] + worker,
+        verbose=options.get("verbose", 0),
+        vec_env_type=options.get("vec_env", "dummy"),
+        device="cpu",
+    )
+    manager.setup_experiment()
+    return manager
+
+
+def create_study(options: dict[str, Any], url: str) -> optuna.Study:
+    """Create (or load, when it exists) the study, recording the tuned config entry and the command."""
+    from sb3_maxent.zoo.hyperparams import CONFIG_DIR, read_entry
+
+    manager = _options_manager(options, url, worker=0)
+    storage = make_storage(url, options.get("heartbeat_interval", 60), options.get("grace_period", 120))
+    study = _retrying(
+        lambda: optuna.create_study(
+            storage=storage,
+            study_name=options["study_name"],
+            sampler=manager._create_sampler(manager.sampler),
+            pruner=manager._create_pruner(manager.pruner),
+            direction="maximize",
+            load_if_exists=True,
+        )
+    )
+    if "base_hyperparams" not in study.user_attrs:
+        config = options.get("conf_file") or CONFIG_DIR / f"{options['algo']}.yml"
+        base = read_entry(config, options["env"], is_atari=manager._is_atari)
+        base.update(options.get("hyperparams") or {})
+        base["n_timesteps"] = int(manager.n_timesteps)
+        study.set_user_attr("base_hyperparams", json.dumps(base))
+        study.set_user_attr("algo", options["algo"])
+        study.set_user_attr("env_id", options["env"])
+        study.set_user_attr("storage", redact(url))
+    return study
+
+
+def run_worker(options: dict[str, Any], worker: int = 0) -> int:
+    """One worker: ``n_trials`` trials (fewer if the study's budget is reached). Returns trials run."""
+    import torch as th
+
+    th.set_num_threads(max(1, int(options.get("num_threads", 1))))
+    url = storage_url(options.get("storage"), options["log_folder"], options["algo"])
+    manager = _options_manager(options, url, worker)
+    storage = make_storage(url, options.get("heartbeat_interval", 60), options.get("grace_period", 120))
+    study = optuna.load_study(
+        study_name=options["study_name"],
+        storage=storage,
+        sampler=manager._create_sampler(manager.sampler),
+        pruner=manager._create_pruner(manager.pruner),
+    )
+    max_total = options.get("max_total_trials")
+
+    def objective(trial: optuna.Trial) -> float:
+        retried = study._storage.get_trial(trial._trial_id).system_attrs.get("failed_trial")
+        if retried is not None:
+            # optuna does not let a finished trial be updated: the reason goes on its retry
+            trial.set_user_attr("retry_of", retried)
+            trial.set_user_attr("retry_reason", f"trial {retried} failed: {STALE_REASON}")
+        if max_total is not None:
+            earlier = [t for t in study.get_trials(deepcopy=False, states=LIVE_STATES) if t.number < trial.number]
+            if len(earlier) >= max_total:
+                trial.set_user_attr("fail_reason", f"budget reached: {max_total} trials already live")
+                raise BudgetReached(f"the study already has {max_total} trials")
+        return manager.objective(trial)
+
+    ran = 0
+    progress = _progress(options, manager.n_trials, worker)
+    for _ in range(manager.n_trials):
+        if max_total is not None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                optuna.storages.fail_stale_trials(study)  # a dead worker's trial must not hold the budget
+            if len(study.get_trials(deepcopy=False, states=LIVE_STATES)) >= max_total:
+                break
+        study.optimize(objective, n_trials=1, catch=(Exception,), gc_after_trial=True)
+        ran += 1
+        if progress is not None:
+            progress.update(1)
+    if progress is not None:
+        progress.close()
+    return ran
+
+
+def _progress(options: dict[str, Any], total: int, worker: int) -> Any:
+    if not options.get("progress"):
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=f"worker {worker} trials", position=worker)
+
+
+def tune(options: dict[str, Any]) -> optuna.Study:
+    """Create or resume the study, run ``n_jobs`` worker processes on it, print and write the report."""
+    url = storage_url(options.get("storage"), options["log_folder"], options["algo"])
+    options = {**options, "study_name": options.get("study_name") or f"{options['algo']}-{options['env']}"}
+    print(f"Study {options['study_name']!r} on {redact(url)}")
+    study = create_study(options, url)
+    n_jobs = int(options.get("n_jobs", 1))
+    if n_jobs <= 1:
+        run_worker(options, 0)
+    else:
+        context = multiprocessing.get_context("spawn")
+        workers = [context.Process(target=run_worker, args=(options, i)) for i in range(n_jobs)]
+        for process in workers:
+            process.start()
+        for process in workers:
+            process.join()
+    study = optuna.load_study(study_name=options["study_name"], storage=url)
+    report = Path(options["log_folder"], options["algo"], f"report_{options['env']}_{int(time.time())}.csv")
+    report.parent.mkdir(parents=True, exist_ok=True)
+    study.trials_dataframe().to_csv(report)
+    print(summary(study))
+    print(f"Report: {report}")
+    return study
+
+
+def summary(study: optuna.Study) -> str:
+    states = [trial.state.name for trial in study.trials]
+    counts = ", ".join(f"{state.lower()}: {states.count(state)}" for state in sorted(set(states)))
+    lines = [f"Trials: {len(states)} ({counts})"]
+    complete = [t for t in study.trials if t.state == TrialState.COMPLETE]
+    if complete:
+        best = study.best_trial
+        lines.append(f"Best trial #{best.number}: {best.value:.2f} with {best.params}")
+    else:
+        lines.append("No trial completed.")
+    return "\n".join(lines)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
+def trial_entry(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> dict[str, Any]:
+    """The zoo_configs entry a trial trained: the study's base entry updated with the converted parameters."""
+    from sb3_maxent.zoo.samplers import CONVERTERS
+
+    base = json.loads(study.user_attrs.get("base_hyperparams", "{}"))
+    algo = study.user_attrs["algo"]
+    return _plain({**base, **CONVERTERS[algo](trial.params)})
+
+
+def export(study: optuna.Study, top: int = 1) -> list[str]:
+    """The best ``top`` complete trials, each as a ``zoo_configs``-style YAML file's text, best first."""
+    complete = [t for t in study.trials if t.state == TrialState.COMPLETE and t.value is not None]
+    if not complete:
+        raise ValueError(f"study {study.study_name!r} has no complete trial to export")
+    complete.sort(key=lambda t: t.value, reverse=True)
+    env_id = study.user_attrs["env_id"]
+    documents = []
+    for trial in complete[:top]:
+        entry = trial_entry(study, trial)
+        header = (
+            f"# tuned: optuna study {study.study_name!r}, trial #{trial.number}, mean evaluation return "
+            f"{trial.value:.2f} after {entry.get('n_timesteps')} steps (sb3-maxent export)\n"
+        )
+        documents.append(header + yaml.safe_dump({env_id: entry}, sort_keys=True, default_flow_style=None))
+    return documents

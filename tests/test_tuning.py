@@ -1,0 +1,179 @@
+"""Tuning: 2-trial studies per algorithm on SQLite, export and retrain, failures, and many workers.
+
+The multi-worker tests run on SQLite and, when ``SB3_MAXENT_TEST_POSTGRES_URL`` is set (``.ci/run``
+starts a server and sets it), on PostgreSQL; ``SB3_MAXENT_REQUIRE_POSTGRES=1`` turns the missing URL
+into a failure instead of a skip.
+"""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+
+import optuna
+import pytest
+from optuna.trial import TrialState
+from rl_zoo3.exp_manager import ExperimentManager
+
+from sb3_maxent.cli import main
+from sb3_maxent.zoo import tuning
+from sb3_maxent.zoo.exp_manager import MaxEntExperimentManager
+from sb3_maxent.zoo.hyperparams import load_hyperparams
+
+TINY = ["--n-evaluations", "1", "--eval-episodes", "1", "--n-startup-trials", "2"]
+CASES = [
+    ("sacd", "CartPole-v1", ["learning_starts:50"]),
+    ("maxent_sac", "Pendulum-v1", ["learning_starts:50"]),
+    ("sac_ere", "Pendulum-v1", ["learning_starts:50"]),
+    ("soft_dqn", "CartPole-v1", ["learning_starts:50"]),
+]
+
+
+@pytest.mark.parametrize("algo, env_id, overrides", CASES)
+def test_tune_export_and_train_from_the_export(algo, env_id, overrides, tmp_path, capsys):
+    logs = str(tmp_path / "logs")
+    assert main(["tune", "--algo", algo, "--env", env_id, "-n", "300", "--n-trials", "2", "-f", logs, *TINY,
+                 "--hyperparams", *overrides]) == 0  # fmt: skip
+    study = optuna.load_study(
+        study_name=f"{algo}-{env_id}", storage=f"sqlite:///{tmp_path / 'logs' / algo / 'optuna.db'}"
+    )
+    assert len(study.trials) == 2
+    assert all(t.state in (TrialState.COMPLETE, TrialState.PRUNED) for t in study.trials)
+    out = tmp_path / "tuned.yml"
+    assert main(["export", "--algo", algo, "--env", env_id, "-f", logs, "-o", str(out)]) == 0
+    text = out.read_text()
+    assert text.startswith("# tuned: optuna study") and f"trial #{study.best_trial.number}" in text
+    entry = load_hyperparams(algo, env_id, conf_file=out)
+    assert entry["n_timesteps"] == 300 and entry["learning_starts"] == 50
+    assert entry["learning_rate"] == pytest.approx(study.best_trial.params["learning_rate"])
+    # the exported file trains, with the zoo command
+    assert main(["train", "--algo", algo, "--env", env_id, "--conf-file", str(out), "-f", logs,
+                 "--eval-episodes", "1"]) == 0  # fmt: skip
+    assert list((tmp_path / "logs" / algo).glob(f"{env_id}_*/{env_id}.zip"))
+
+
+def _manager(tmp_path, url, algo="sacd", env_id="CartPole-v1"):
+    manager = MaxEntExperimentManager(
+        None, algo, env_id, str(tmp_path), n_timesteps=200, optimize_hyperparameters=True, storage=url,
+        study_name="s", n_evaluations=1, n_eval_episodes=1, hyperparams={"learning_starts": 50},
+    )  # fmt: skip
+    manager.setup_experiment()
+    return manager
+
+
+def test_nan_and_crashed_trials_fail_with_their_reason(tmp_path, monkeypatch):
+    outcomes = iter([float("nan"), RuntimeError("simulated crash"), float("inf"), 7.0])
+
+    def fake_objective(self, trial):
+        outcome = next(outcomes)
+        if isinstance(outcome, Exception):
+            raise outcome
+        return outcome
+
+    monkeypatch.setattr(ExperimentManager, "objective", fake_objective)
+    manager = _manager(tmp_path, None)
+    study = optuna.create_study(direction="maximize")
+    study.optimize(manager.objective, n_trials=4, catch=(Exception,))
+    states = [t.state for t in study.trials]
+    assert states == [TrialState.FAIL, TrialState.FAIL, TrialState.FAIL, TrialState.COMPLETE]
+    reasons = [t.user_attrs.get("fail_reason", "") for t in study.trials]
+    assert "nan" in reasons[0] and "simulated crash" in reasons[1] and "inf" in reasons[2]
+    assert study.best_trial.number == 3 and math.isfinite(study.best_value)
+
+
+def test_password_is_redacted_and_read_from_the_environment(monkeypatch):
+    url = "postgresql+psycopg2://user:s3cret@db.example:5432/optuna"
+    assert "s3cret" not in tuning.redact(url) and "db.example" in tuning.redact(url)
+    monkeypatch.setenv(tuning.PASSWORD_ENV, "fromenv")
+    assert ":fromenv@" in tuning.storage_url("postgresql+psycopg2://user@db.example/optuna", "logs", "sacd")
+    assert ":s3cret@" in tuning.storage_url(url, "logs", "sacd")  # a password in the URL wins
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def storage(request, tmp_path):
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'study.db'}"
+    url = os.environ.get("SB3_MAXENT_TEST_POSTGRES_URL")
+    if not url:
+        if os.environ.get("SB3_MAXENT_REQUIRE_POSTGRES") == "1":
+            pytest.fail("SB3_MAXENT_TEST_POSTGRES_URL is not set but SB3_MAXENT_REQUIRE_POSTGRES=1")
+        pytest.skip("no PostgreSQL server: set SB3_MAXENT_TEST_POSTGRES_URL (see .ci/postgres.sh)")
+    return url
+
+
+def _worker(storage, study_name, log_folder, n_timesteps, *extra):
+    command = [
+        sys.executable, "-m", "sb3_maxent.cli", "tune", "--algo", "sacd", "--env", "CartPole-v1",
+        "-n", str(n_timesteps), "-f", str(log_folder), "--storage", storage, "--study-name", study_name,
+        "--heartbeat-interval", "1", "--grace-period", "3", *TINY, "--hyperparams", "learning_starts:50", *extra,
+    ]  # fmt: skip
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def test_three_workers_share_one_study(storage, tmp_path):
+    name = f"three-{uuid.uuid4().hex[:8]}"
+    workers = [_worker(storage, name, tmp_path, 200, "--n-trials", "4", "--max-total-trials", "6") for _ in range(3)]
+    outputs = [w.communicate(timeout=600)[0] for w in workers]
+    assert all(w.returncode == 0 for w in workers), outputs
+    study = optuna.load_study(study_name=name, storage=storage)
+    live = [t for t in study.trials if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]
+    assert len(live) == 6, [(t.number, t.state, t.user_attrs) for t in study.trials]
+    assert not [t for t in study.trials if t.state == TrialState.RUNNING]
+    # every trial ran exactly once: distinct parameters (seeds differ per worker), none run twice
+    assert len({tuple(sorted(t.params.items())) for t in live}) == 6
+    extra = [t for t in study.trials if t.state == TrialState.FAIL]
+    assert all("budget reached" in t.user_attrs.get("fail_reason", "") for t in extra)
+    # the storage's password is in no file the package wrote
+    password = storage.split("@")[0].rsplit(":", 1)[-1] if "@" in storage else None
+    if password:
+        for path in tmp_path.rglob("*"):
+            if path.is_file() and path.suffix != ".db":
+                assert password not in path.read_text(errors="ignore"), path
+        assert password not in str(study.user_attrs)
+
+
+def _wait_for_running(storage, name, timeout=120):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        try:
+            study = optuna.load_study(study_name=name, storage=storage)
+            running = [t for t in study.trials if t.state == TrialState.RUNNING]
+            if running:
+                return running[0]
+        except KeyError:
+            pass
+        time.sleep(0.5)
+    raise AssertionError("no trial started")
+
+
+def test_killed_worker_trial_is_failed_and_retried(storage, tmp_path):
+    name = f"kill-{uuid.uuid4().hex[:8]}"
+    # a long trial, killed while it runs
+    victim = _worker(storage, name, tmp_path, 50_000, "--n-trials", "1", "--max-total-trials", "2")
+    killed = _wait_for_running(storage, name)
+    time.sleep(2.0)  # let it sample its parameters and start training
+    victim.send_signal(signal.SIGKILL)
+    victim.wait(timeout=30)
+    time.sleep(4.0)  # longer than the grace period: the killed trial's heartbeat is stale
+    # the next worker, with a short budget per trial: fails the stale trial, retries it, finishes the study
+    nxt = _worker(storage, name, tmp_path, 200, "--n-trials", "3", "--max-total-trials", "2")
+    output = nxt.communicate(timeout=600)[0]
+    assert nxt.returncode == 0, output
+    study = optuna.load_study(study_name=name, storage=storage)
+    by_number = {t.number: t for t in study.trials}
+    assert by_number[killed.number].state == TrialState.FAIL
+    assert not [t for t in study.trials if t.state == TrialState.RUNNING]
+    retries = [t for t in study.trials if t.user_attrs.get("retry_of") == killed.number]
+    # the same parameters (as stored for the killed trial: it had sampled them before it died)
+    assert len(retries) == 1 and by_number[killed.number].params
+    assert retries[0].params == by_number[killed.number].params
+    assert "heartbeats" in retries[0].user_attrs["retry_reason"]
+    done = [t for t in study.trials if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]
+    assert len(done) == 2  # the budget counts the retry, not the killed trial
+    # re-running the same command resumes the study: the budget is spent, nothing more runs
+    again = _worker(storage, name, tmp_path, 200, "--n-trials", "3", "--max-total-trials", "2")
+    assert again.communicate(timeout=600)[0] is not None and again.returncode == 0
+    assert len(optuna.load_study(study_name=name, storage=storage).trials) == len(study.trials)

@@ -1,0 +1,53 @@
+# sac_ere: MaxEntSAC with emphasize-recent-experience replay (Wang & Ross 2019), a preset of
+# zoo_configs/maxent_sac.yml. Each entry is the maxent_sac.yml entry of the same env plus ERE with the
+# paper's eta0 = 0.994 and c_min = 5000, k counted over periods of 1000 updates (docs/guide/buffers.md).
+# Not tuned unless a comment says "tuned".
+
+default:
+  n_timesteps: !!float 1e6
+  policy: MlpPolicy
+  replay_buffer_class: EREReplayBuffer
+  replay_buffer_kwargs: {eta0: 0.994, c_min: 5000}
+
+Pendulum-v1:
+  n_timesteps: 20000
+  policy: MlpPolicy
+  learning_rate: !!float 1e-3
+  replay_buffer_class: EREReplayBuffer
+  # c_min 2500: with 20k steps the window must be able to shrink below the whole buffer
+  replay_buffer_kwargs: {eta0: 0.994, c_min: 2500}
+
+# PyBullet tasks: rl_zoo3's shared SAC settings (as in maxent_sac.yml) plus ERE
+HalfCheetahBulletEnv-v0: &bullet
+  n_timesteps: !!float 1e6
+  policy: MlpPolicy
+  learning_rate: !!float 7.3e-4
+  buffer_size: 300000
+  batch_size: 256
+  ent_coef: auto
+  gamma: 0.98
+  tau: 0.02
+  train_freq: 8
+  gradient_steps: 8
+  learning_starts: 10000
+  use_sde: true
+  policy_kwargs: {log_std_init: -3, net_arch: [400, 300], use_expln: true}
+  replay_buffer_class: EREReplayBuffer
+  replay_buffer_kwargs: {eta0: 0.994, c_min: 5000}
+
+AntBulletEnv-v0: *bullet
+HopperBulletEnv-v0:
+  <<: *bullet
+  learning_rate: lin_7.3e-4
+Walker2DBulletEnv-v0:
+  <<: *bullet
+  learning_rate: lin_7.3e-4
+ReacherBulletEnv-v0:
+  <<: *bullet
+  n_timesteps: !!float 3e5
+InvertedPendulumSwingupBulletEnv-v0:
+  <<: *bullet
+  n_timesteps: !!float 3e5
+InvertedDoublePendulumBulletEnv-v0:
+  <<: *bullet
+  n_timesteps: !!float 5e5
