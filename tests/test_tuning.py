@@ -177,3 +177,17 @@ def test_killed_worker_trial_is_failed_and_retried(storage, tmp_path):
     again = _worker(storage, name, tmp_path, 200, "--n-trials", "3", "--max-total-trials", "2")
     assert again.communicate(timeout=600)[0] is not None and again.returncode == 0
     assert len(optuna.load_study(study_name=name, storage=storage).trials) == len(study.trials)
+
+
+def test_rl_zoo3_entry_point_trains_the_package_algorithms(tmp_path):
+    """After ``import sb3_maxent``, rl_zoo3's own train script knows the package's zoo keys."""
+    from sb3_maxent import SACD
+    from sb3_maxent.zoo.hyperparams import CONFIG_DIR
+
+    code = "import sb3_maxent; from rl_zoo3.train import train; train()"
+    args = ["--algo", "sacd", "--env", "CartPole-v1", "-n", "200", "--conf-file", str(CONFIG_DIR / "sacd.yml"),
+            "-f", str(tmp_path), "--eval-freq", "-1", "--hyperparams", "learning_starts:50"]  # fmt: skip
+    result = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    (model_path,) = tmp_path.glob("sacd/CartPole-v1_1/CartPole-v1.zip")
+    assert SACD.load(model_path).num_timesteps >= 200

@@ -393,10 +393,11 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         readable and finite, every pickled entry of ``data`` a known data type. Any failure raises
         :class:`~sb3_maxent.common.serialization.ModelLoadError` naming the file and the part.
 
+        The other parameters are SB3's.
+
         :param trusted: unpickle with cloudpickle as SB3 does (only for files you made yourself: it can
             run code from the file)
         :param custom_objects: as in SB3: entries of ``data`` to replace instead of decoding them
-        (the other parameters are SB3's)
         """
         archive = ModelArchive(path, device=get_device(device), trusted=trusted, custom_objects=custom_objects)
         try:
@@ -488,8 +489,9 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         match this model, with finite contents; otherwise
         :class:`~sb3_maxent.common.serialization.ModelLoadError` is raised and the current buffer stays.
 
+        The other parameters are SB3's.
+
         :param trusted: unpickle with cloudpickle as SB3 does (only for files you made yourself)
-        (the other parameters are SB3's)
         """
         buffer = load_pickle(path, "replay buffer", trusted)
         self._check_replay_buffer(buffer, path)

@@ -34,8 +34,9 @@ class NonFiniteObjectiveError(RuntimeError):
 class MaxEntExperimentManager(ExperimentManager):
     """:class:`rl_zoo3.exp_manager.ExperimentManager` for the package's algorithms.
 
+    The other parameters are rl_zoo3's; ``hyperparams`` must be data, as parsed from ``--hyperparams``.
+
     :param check_finite: wrap every env in ``VecCheckFinite``
-    (the other parameters are rl_zoo3's; ``hyperparams`` must be data, as parsed from ``--hyperparams``)
     """
 
     def __init__(
