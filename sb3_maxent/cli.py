@@ -15,6 +15,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from sb3_maxent.common.checks import NonFiniteValueError
 from sb3_maxent.common.serialization import ModelLoadError
 from sb3_maxent.zoo.hyperparams import (
@@ -95,7 +97,8 @@ def train(args: argparse.Namespace) -> int:
         hyperparams["seed"] = args.seed
 
     save_folder = _next_run_folder(Path(args.log_folder), args.algo, args.env)
-    env = make_vec_env(args.env, n_envs=n_envs, seed=args.seed)
+    # monitor files in the run folder, as the zoo writes them (sb3-maxent plot reads them)
+    env = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, monitor_dir=str(save_folder))
     if args.check_finite:
         env = VecCheckFinite(env, env_id=args.env)
     if normalize:
@@ -201,6 +204,52 @@ def export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _load(args: argparse.Namespace, render_mode: str | None) -> tuple[Any, Any, Any]:
+    from sb3_maxent.zoo.agents import AgentNotFoundError, find_run, load_agent
+
+    _algo_class(args.algo)
+    _check_env(args.env)
+    try:
+        run = find_run(args.log_folder, args.algo, args.env, args.exp_id)
+        model, env = load_agent(run, args.algo, args.env, args.load_best, render_mode, args.seed, args.trusted)
+    except AgentNotFoundError as error:
+        raise UsageError(str(error)) from None
+    return run, model, env
+
+
+def enjoy(args: argparse.Namespace) -> int:
+    from sb3_maxent.zoo.agents import run_episodes
+
+    run, model, env = _load(args, None if args.no_render else "human")
+    returns = run_episodes(model, env, args.n_timesteps, deterministic=not args.stochastic, render=not args.no_render)
+    env.close()
+    print(f"{args.algo} on {args.env} from {run}: {len(returns)} episodes in {args.n_timesteps} steps")
+    if returns:
+        print(f"Mean return {np.mean(returns):.1f} +/- {np.std(returns):.1f} (episode returns: {returns})")
+    return 0
+
+
+def record_video(args: argparse.Namespace) -> int:
+    from sb3_maxent.zoo.agents import record_video as record
+
+    run, model, env = _load(args, "rgb_array")
+    folder = Path(args.output_folder or run / "videos")
+    video = record(model, env, folder, args.n_timesteps, f"{args.algo}-{args.env}", deterministic=not args.stochastic)
+    print(f"Wrote {video}")
+    return 0
+
+
+def plot(args: argparse.Namespace) -> int:
+    from sb3_maxent.zoo.agents import AgentNotFoundError, plot_runs
+
+    try:
+        out = plot_runs(args.log_folder, args.algo, args.env, args.output, window=args.window)
+    except AgentNotFoundError as error:
+        raise UsageError(str(error)) from None
+    print(f"Wrote {out}")
+    return 0
+
+
 def gridworld(args: argparse.Namespace) -> int:
     from sb3_maxent.tabular.demo import TEMPERATURE_EXPERIMENTS, draw, summary_table, train_agent
 
@@ -292,6 +341,38 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--top", type=int, default=1, help="export the best N trials (N > 1: -o is a folder)")
     p.add_argument("-o", "--output", default="tuned.yml", help="file to write (a folder with --top > 1)")
     p.set_defaults(func=export)
+
+    for name, func, help_text, default_steps in (
+        ("enjoy", enjoy, "run a trained agent (rendered unless --no-render), print its episode returns", 1000),
+        ("record-video", record_video, "record a trained agent to an mp4 (offscreen rendering)", 500),
+    ):
+        p = commands.add_parser(name, help=help_text)
+        p.add_argument("--algo", required=True, help=f"algorithm ({', '.join(sorted(ALGOS))})")
+        p.add_argument("--env", required=True, help="Gymnasium environment id")
+        p.add_argument("-f", "--folder", "--log-folder", dest="log_folder", default="logs", help="the log folder")
+        p.add_argument("--exp-id", type=int, default=0, help="run number (0: the latest)")
+        p.add_argument("-n", "--n-timesteps", type=int, default=default_steps, help="steps to run")
+        p.add_argument("--load-best", action="store_true", help="load best_model.zip instead of <env>.zip")
+        p.add_argument("--stochastic", action="store_true", help="sample actions instead of the deterministic ones")
+        p.add_argument("--seed", type=int, default=0, help="seed of the env")
+        p.add_argument(
+            "--trusted",
+            action="store_true",
+            help="load with plain (cloud)pickle: only for files you made yourself (docs/guide/security.md)",
+        )
+        if name == "enjoy":
+            p.add_argument("--no-render", action="store_true", help="do not render the env")
+        else:
+            p.add_argument("-o", "--output-folder", default=None, help="video folder (default: <run>/videos)")
+        p.set_defaults(func=func)
+
+    p = commands.add_parser("plot", help="plot episode returns of the runs of an algorithm (monitor files)")
+    p.add_argument("--algo", required=True, help=f"algorithm ({', '.join(sorted(ALGOS))})")
+    p.add_argument("--env", required=True, nargs="+", help="one or more Gymnasium environment ids")
+    p.add_argument("-f", "--log-folder", default="logs", help="the log folder")
+    p.add_argument("-o", "--output", default="plot.png", help="PNG file to write")
+    p.add_argument("--window", type=int, default=20, help="moving-average window, in episodes")
+    p.set_defaults(func=plot)
 
     p = commands.add_parser("gridworld", help="tabular demonstration of how entropy changes exploration")
     p.add_argument("--agents", default="egreedy,softmax,soft", help="comma-separated: egreedy, softmax, soft")

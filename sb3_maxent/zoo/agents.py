@@ -1,0 +1,151 @@
+"""Run, record and plot trained agents from the zoo's log layout (``logs/<algo>/<env>_<n>/``).
+
+    sb3-maxent enjoy --algo sacd --env CartPole-v1 --no-render -n 1000
+    sb3-maxent record-video --algo sacd --env CartPole-v1 -n 500 -o videos
+    sb3-maxent plot --algo sacd --env CartPole-v1 -o sacd_cartpole.png
+
+Models are loaded with the package's safe loader and VecNormalize statistics with
+:func:`~sb3_maxent.common.serialization.load_vec_normalize` (docs/guide/security.md).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+class AgentNotFoundError(FileNotFoundError):
+    """No trained agent where the command looked; the message says where and what to run first."""
+
+
+def find_run(log_folder: str | Path, algo: str, env_id: str, exp_id: int = 0) -> Path:
+    """``<log_folder>/<algo>/<env_id>_<exp_id>``; ``exp_id=0`` picks the latest run."""
+    folder = Path(log_folder) / algo
+    runs = {}
+    for path in folder.glob(f"{env_id}_*"):
+        suffix = path.name[len(env_id) + 1 :]
+        if suffix.isdigit() and path.is_dir():
+            runs[int(suffix)] = path
+    if not runs:
+        raise AgentNotFoundError(
+            f"no run of {algo} on {env_id} in {folder}: train one with "
+            f"'sb3-maxent train --algo {algo} --env {env_id} -f {log_folder}'"
+        )
+    if exp_id == 0:
+        return runs[max(runs)]
+    if exp_id not in runs:
+        raise AgentNotFoundError(f"no run {env_id}_{exp_id} in {folder}; runs there: {sorted(runs)}")
+    return runs[exp_id]
+
+
+def load_agent(
+    run: Path,
+    algo: str,
+    env_id: str,
+    load_best: bool = False,
+    render_mode: str | None = None,
+    seed: int | None = None,
+    trusted: bool = False,
+) -> tuple[Any, Any]:
+    """The model of a run folder and a 1-env ``VecEnv`` to run it in (with the run's VecNormalize statistics,
+    frozen, when it has them)."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_maxent.common.serialization import load_vec_normalize
+    from sb3_maxent.zoo.registry import algo_class
+
+    model_path = run / ("best_model.zip" if load_best else f"{env_id}.zip")
+    if not model_path.is_file():
+        raise AgentNotFoundError(f"no model file {model_path}" + ("" if load_best else " (try --load-best)"))
+    if "Bullet" in env_id:
+        import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
+    env = make_vec_env(env_id, n_envs=1, seed=seed, env_kwargs={"render_mode": render_mode} if render_mode else None)
+    statistics = run / "vecnormalize.pkl"
+    if statistics.is_file():
+        env = load_vec_normalize(statistics, env, trusted=trusted)
+        env.training, env.norm_reward = False, False
+    model = algo_class(algo).load(model_path, env=env, trusted=trusted)
+    return model, env
+
+
+def run_episodes(
+    model: Any, env: Any, n_timesteps: int, deterministic: bool = True, render: bool = False
+) -> list[float]:
+    """Step the agent for ``n_timesteps``; the returns of the episodes that ended (from the Monitor wrapper)."""
+    returns: list[float] = []
+    obs = env.reset()
+    for _ in range(n_timesteps):
+        action, _ = model.predict(obs, deterministic=deterministic)
+        obs, _, dones, infos = env.step(action)
+        if render:
+            env.render()
+        for done, info in zip(dones, infos, strict=True):
+            if done and "episode" in info:
+                returns.append(float(info["episode"]["r"]))
+    return returns
+
+
+def record_video(
+    model: Any, env: Any, video_folder: str | Path, n_timesteps: int, name_prefix: str, deterministic: bool = True
+) -> Path:
+    """Record ``n_timesteps`` steps of the agent to an mp4 (SB3's ``VecVideoRecorder``); returns the file."""
+    from stable_baselines3.common.vec_env import VecVideoRecorder
+
+    video_folder = Path(video_folder)
+    recorder = VecVideoRecorder(
+        env,
+        str(video_folder),
+        record_video_trigger=lambda step: step == 0,
+        video_length=n_timesteps,
+        name_prefix=name_prefix,
+    )
+    obs = recorder.reset()
+    for _ in range(n_timesteps):
+        action, _ = model.predict(obs, deterministic=deterministic)
+        obs, _, _, _ = recorder.step(action)
+    recorder.close()
+    videos = sorted(video_folder.glob(f"{name_prefix}*.mp4"), key=lambda p: p.stat().st_mtime)
+    if not videos:
+        raise RuntimeError(f"VecVideoRecorder wrote no video to {video_folder}")
+    return videos[-1]
+
+
+def plot_runs(log_folder: str | Path, algo: str, env_ids: list[str], out: str | Path, window: int = 20) -> Path:
+    """Episode return against environment steps for every run of ``algo`` on ``env_ids`` (from the
+    runs' monitor files, read by SB3's ``results_plotter``), with a moving average over ``window``
+    episodes; written to ``out`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from stable_baselines3.common.monitor import LoadMonitorResultsError
+    from stable_baselines3.common.results_plotter import X_TIMESTEPS, load_results, ts2xy
+
+    figure, axes = plt.subplots(1, len(env_ids), figsize=(6 * len(env_ids), 4), squeeze=False)
+    plotted = 0
+    for ax, env_id in zip(axes[0], env_ids, strict=True):
+        for run in sorted((Path(log_folder) / algo).glob(f"{env_id}_*")):
+            try:
+                x, y = ts2xy(load_results(str(run)), X_TIMESTEPS)
+            except LoadMonitorResultsError:
+                continue
+            if len(y) == 0:
+                continue
+            smooth = np.convolve(y, np.ones(min(window, len(y))) / min(window, len(y)), mode="valid")
+            ax.plot(x[len(x) - len(smooth) :], smooth, label=run.name)
+            plotted += 1
+        ax.set_title(f"{algo} on {env_id}")
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel(f"episode return (mean of {window})")
+        ax.legend(fontsize="small")
+    if plotted == 0:
+        plt.close(figure)
+        raise AgentNotFoundError(f"no monitor files of {algo} on {', '.join(env_ids)} under {log_folder}")
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figure.tight_layout()
+    figure.savefig(out, dpi=100)
+    plt.close(figure)
+    return out
