@@ -191,3 +191,16 @@ def test_rl_zoo3_entry_point_trains_the_package_algorithms(tmp_path):
     assert result.returncode == 0, result.stderr[-2000:]
     (model_path,) = tmp_path.glob("sacd/CartPole-v1_1/CartPole-v1.zip")
     assert SACD.load(model_path).num_timesteps >= 200
+
+
+def test_sampled_net_arch_is_merged_into_the_entrys_policy_kwargs(tmp_path):
+    conf = tmp_path / "conf.yml"
+    conf.write_text("Pendulum-v1:\n  n_timesteps: 200\n  learning_starts: 50\n  policy_kwargs: {log_std_init: -2.0}\n")
+    logs = str(tmp_path / "logs")
+    assert main(["tune", "--algo", "maxent_sac", "--env", "Pendulum-v1", "--conf-file", str(conf), "--n-trials", "1",
+                 "-f", logs, *TINY]) == 0  # fmt: skip
+    assert (
+        main(["export", "--algo", "maxent_sac", "--env", "Pendulum-v1", "-f", logs, "-o", str(tmp_path / "t.yml")]) == 0
+    )
+    policy_kwargs = load_hyperparams("maxent_sac", "Pendulum-v1", conf_file=tmp_path / "t.yml")["policy_kwargs"]
+    assert policy_kwargs["log_std_init"] == -2.0 and policy_kwargs["net_arch"] in ([64, 64], [256, 256], [400, 300])

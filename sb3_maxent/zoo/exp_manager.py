@@ -59,6 +59,7 @@ class MaxEntExperimentManager(ExperimentManager):
         if self.storage and self.study_name and self.trial_id is not None:
             raw.update(self.load_trial(self.storage, self.study_name, self.trial_id))
         raw.update(self.custom_hyperparams or {})
+        raw.setdefault("policy", "MlpPolicy")  # as sb3-maxent train does
         check_keys(algo_class(self.algo), raw)
         saved = OrderedDict((key, raw[key]) for key in sorted(raw))
         if self.verbose > 0:
@@ -81,6 +82,20 @@ class MaxEntExperimentManager(ExperimentManager):
         return VecCheckFinite(env, env_id=self.env_name.gym_id) if self.check_finite else env
 
     def objective(self, trial: optuna.Trial) -> float:
+        from rl_zoo3 import hyperparams_opt
+
+        # a sampled policy_kwargs (net_arch) is merged into the entry's (log_std_init, use_expln, ...)
+        # instead of replacing it; sb3_maxent.zoo.tuning.trial_entry exports the same merge
+        sampler = hyperparams_opt.HYPERPARAMS_SAMPLER[self.algo]
+        base_policy_kwargs = dict(self._hyperparams.get("policy_kwargs") or {})
+
+        def merged_sampler(*args: Any) -> dict[str, Any]:
+            sampled = sampler(*args)
+            if "policy_kwargs" in sampled:
+                sampled["policy_kwargs"] = {**base_policy_kwargs, **sampled["policy_kwargs"]}
+            return sampled
+
+        hyperparams_opt.HYPERPARAMS_SAMPLER[self.algo] = merged_sampler
         try:
             value = super().objective(trial)
         except optuna.TrialPruned as pruned:
@@ -91,6 +106,8 @@ class MaxEntExperimentManager(ExperimentManager):
         except Exception as error:
             trial.set_user_attr("fail_reason", f"{type(error).__name__}: {error}"[:1000])
             raise
+        finally:
+            hyperparams_opt.HYPERPARAMS_SAMPLER[self.algo] = sampler
         if not math.isfinite(value):
             trial.set_user_attr("fail_reason", f"the evaluation return was {value}")
             raise NonFiniteObjectiveError(f"trial {trial.number}: the evaluation return was {value}")

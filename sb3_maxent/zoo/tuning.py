@@ -283,8 +283,14 @@ def trial_entry(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> dict[st
     from sb3_maxent.zoo.samplers import CONVERTERS
 
     base = json.loads(study.user_attrs.get("base_hyperparams", "{}"))
-    algo = study.user_attrs["algo"]
-    return _plain({**base, **CONVERTERS[algo](trial.params)})
+    tuned = CONVERTERS[study.user_attrs["algo"]](trial.params)
+    if isinstance(base.get("policy_kwargs"), str):
+        from sb3_maxent.zoo.hyperparams import parse_literal
+
+        base["policy_kwargs"] = parse_literal(base["policy_kwargs"])
+    if isinstance(base.get("policy_kwargs"), dict) and "policy_kwargs" in tuned:  # merged, as in the trials
+        tuned["policy_kwargs"] = {**base["policy_kwargs"], **tuned["policy_kwargs"]}
+    return _plain({**base, **tuned})
 
 
 def export(study: optuna.Study, top: int = 1) -> list[str]:

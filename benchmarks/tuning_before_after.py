@@ -1,0 +1,50 @@
+"""Returns before and after tuning: a config entry against its tuned export, same seeds, same budget.
+
+    python -m benchmarks.tuning_before_after --algo maxent_sac --env ReacherBulletEnv-v0 \\
+        --tuned tuned_maxent_sac.yml --hyperparams learning_starts:1000 -n 10000 --seeds 0 1 2
+
+"before" is the entry of ``zoo_configs/<algo>.yml`` with ``--hyperparams`` applied (the entry the study
+started from), "after" the entry of ``--tuned`` (written by ``sb3-maxent export``). Both train for
+``-n`` steps at each seed, single-threaded, in this process, alternating; each run ends with 10
+deterministic evaluation episodes. Prints a markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from benchmarks.common import RunResult, run_once, summary_table, write_csv
+from sb3_maxent.cli import _key_values
+from sb3_maxent.zoo.hyperparams import convert_hyperparams, load_hyperparams
+from sb3_maxent.zoo.registry import algo_class
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", required=True)
+    parser.add_argument("--env", required=True)
+    parser.add_argument("--tuned", type=Path, required=True, help="YAML file written by sb3-maxent export")
+    parser.add_argument("--hyperparams", nargs="*", default=[], metavar="KEY:VALUE", help="applied to 'before'")
+    parser.add_argument("-n", "--n-timesteps", type=int, required=True)
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--out", type=Path, default=Path("docs/results/tuning"))
+    args = parser.parse_args()
+    if "Bullet" in args.env:
+        import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
+
+    before = convert_hyperparams({**load_hyperparams(args.algo, args.env), **_key_values(args.hyperparams)})
+    after = load_hyperparams(args.algo, args.env, conf_file=args.tuned)
+    results: list[RunResult] = []
+    for seed in args.seeds:
+        for label, hyperparams in (("before tuning", before), ("after tuning", after)):
+            hyperparams = {**hyperparams, "n_timesteps": args.n_timesteps}
+            result = run_once(f"{args.algo} {label}", algo_class(args.algo), args.env, hyperparams, seed)
+            results.append(result)
+            print(f"{args.env} {label} seed={seed}: {result.mean_return:.1f} ± {result.std_return:.1f}", flush=True)
+            write_csv(results, args.out / f"results_{args.algo}_{args.env}.csv")
+    print(summary_table(results))
+
+
+if __name__ == "__main__":
+    main()
