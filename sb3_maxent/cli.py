@@ -58,72 +58,67 @@ def _key_values(pairs: list[str]) -> dict[str, Any]:
     return values
 
 
-def _next_run_folder(log_folder: Path, algo: str, env_id: str) -> Path:
-    folder = log_folder / algo
-    runs = [int(p.name.rsplit("_", 1)[1]) for p in folder.glob(f"{env_id}_*") if p.name.rsplit("_", 1)[1].isdigit()]
-    return folder / f"{env_id}_{max(runs, default=0) + 1}"
-
-
 def train(args: argparse.Namespace) -> int:
-    import gymnasium as gym
-    from stable_baselines3.common.env_util import make_vec_env
+    """rl_zoo3's training loop (``MaxEntExperimentManager``): zoo layout, evaluation and checkpoint callbacks,
+    wrappers and frame stacking from the config, VecNormalize statistics; then a final evaluation."""
     from stable_baselines3.common.evaluation import evaluate_policy
-    from stable_baselines3.common.vec_env import VecNormalize
 
-    from sb3_maxent.common.checks import VecCheckFinite
+    from sb3_maxent.zoo.exp_manager import MaxEntExperimentManager
 
-    algo_class = _algo_class(args.algo)
-    if args.num_threads > 0:
-        import torch as th
-
-        th.set_num_threads(args.num_threads)
-    if "Bullet" in args.env:
-        import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
-    try:
-        gym.spec(args.env)
-    except gym.error.Error:
-        raise UsageError(f"unknown --env {args.env!r}: not a registered Gymnasium id") from None
+    _algo_class(args.algo)
+    _set_threads(args.num_threads)
+    _check_env(args.env)
     if getattr(args, "optimize_hyperparameters", False):
         return tune(args)
-    hyperparams = load_hyperparams(args.algo, args.env, conf_file=args.conf_file)
-    hyperparams = convert_hyperparams({**hyperparams, **_key_values(args.hyperparams)})
-    check_keys(algo_class, hyperparams)
-    n_timesteps = int(args.n_timesteps if args.n_timesteps > 0 else hyperparams.pop("n_timesteps", 100_000))
-    hyperparams.pop("n_timesteps", None)
-    policy = hyperparams.pop("policy", "MlpPolicy")
-    n_envs = int(hyperparams.pop("n_envs", 1))
-    normalize = hyperparams.pop("normalize", False)
-    if args.seed is not None:
-        hyperparams["seed"] = args.seed
-
-    save_folder = _next_run_folder(Path(args.log_folder), args.algo, args.env)
-    # monitor files in the run folder, as the zoo writes them (sb3-maxent plot reads them)
-    env = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, monitor_dir=str(save_folder))
-    if args.check_finite:
-        env = VecCheckFinite(env, env_id=args.env)
-    if normalize:
-        # rl_zoo3's convention: `normalize: true` or a dict of VecNormalize arguments
-        env = VecNormalize(env, **(normalize if isinstance(normalize, dict) else {}))
+    custom = _key_values(args.hyperparams)
+    seed = int(np.random.randint(2**31 - 1)) if args.seed is None else args.seed  # rl_zoo3 draws one too
+    manager = MaxEntExperimentManager(
+        argparse.Namespace(**{k: v for k, v in vars(args).items() if k != "func"}),
+        args.algo,
+        args.env,
+        args.log_folder,
+        config=args.conf_file,
+        check_finite=args.check_finite,
+        tensorboard_log=args.tensorboard_log or "",
+        n_timesteps=args.n_timesteps,
+        eval_freq=args.eval_freq,
+        n_eval_episodes=max(args.eval_episodes, 1),
+        save_freq=args.save_freq,
+        hyperparams=custom,
+        trained_agent=args.trained_agent,
+        seed=seed,
+        verbose=args.verbose,
+        vec_env_type=args.vec_env,
+        device=args.device,
+        show_progress=args.progress,
+        log_interval=args.log_interval,
+    )
     try:
-        model = algo_class(policy, env, tensorboard_log=args.tensorboard_log, verbose=args.verbose, **hyperparams)
+        model, _ = manager.setup_experiment()
     except (TypeError, ValueError) as error:
+        if isinstance(error, (ConfigError, NonFiniteValueError)):
+            raise
         raise UsageError(f"bad hyperparameter for {args.algo}: {error}") from None
-    print(f"Training {args.algo} on {args.env} for {n_timesteps} steps; saving to {save_folder}")
-    model.learn(n_timesteps, progress_bar=args.progress)
-    save_folder.mkdir(parents=True, exist_ok=True)
-    model.save(save_folder / f"{args.env}.zip")
-    if isinstance(env, VecNormalize):
-        env.save(str(save_folder / "vecnormalize.pkl"))
-
+    print(f"Training {args.algo} on {args.env} for {manager.n_timesteps} steps; saving to {manager.save_path}")
+    manager.learn(model)
+    manager.save_trained_model(model)
     if args.eval_episodes > 0:
-        eval_env = make_vec_env(args.env, n_envs=1, seed=None if args.seed is None else args.seed + 10_000)
-        if isinstance(env, VecNormalize):  # evaluate on the true reward with the training statistics
-            eval_env = VecNormalize(eval_env, training=False, norm_reward=False, norm_obs=env.norm_obs)
-            eval_env.obs_rms = env.obs_rms
+        from stable_baselines3.common.vec_env import sync_envs_normalization
+
+        eval_env = manager.create_envs(1, eval_env=True, no_log=True)
+        # evaluate on the true reward (the eval env does not normalize it) with the training statistics
+        sync_envs_normalization(model.get_env(), eval_env)
         mean, std = evaluate_policy(model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True)
         print(f"Evaluation over {args.eval_episodes} deterministic episodes: mean return {mean:.1f} +/- {std:.1f}")
-    print(f"Saved {save_folder / f'{args.env}.zip'}")
+    print(f"Saved {Path(manager.save_path) / f'{args.env}.zip'}")
     return 0
+
+
+def _set_threads(num_threads: int) -> None:
+    if num_threads > 0:
+        import torch as th
+
+        th.set_num_threads(num_threads)
 
 
 def _check_env(env_id: str) -> None:
@@ -283,6 +278,11 @@ def _add_train_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--hyperparams", nargs="+", default=[], metavar="KEY:VALUE", help="override hyperparameters")
     p.add_argument("--seed", type=int, default=None, help="random seed")
     p.add_argument("--eval-episodes", type=int, default=10, help="deterministic episodes to evaluate at the end")
+    p.add_argument("--eval-freq", type=int, default=25_000, help="evaluate every n steps during training (-1: never)")
+    p.add_argument("--save-freq", type=int, default=-1, help="save a checkpoint every n steps (-1: never)")
+    p.add_argument("-i", "--trained-agent", default="", help="continue training this model zip")
+    p.add_argument("--device", default="auto", help="torch device: auto, cpu, cuda")
+    p.add_argument("--log-interval", type=int, default=-1, help="episodes between logs (-1: the algorithm's default)")
     p.add_argument("-tb", "--tensorboard-log", default=None, help="TensorBoard log folder")
     p.add_argument("-P", "--progress", action="store_true", help="show a progress bar")
     p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity")
@@ -316,7 +316,7 @@ def _add_tuning_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--n-evaluations", type=int, default=2, help="evaluations per trial, for pruning")
     p.add_argument("--heartbeat-interval", type=int, default=60, help="seconds between a worker's heartbeats")
     p.add_argument("--grace-period", type=int, default=120, help="seconds without heartbeat before a trial is failed")
-    p.add_argument("--vec-env", default="dummy", choices=["dummy", "subproc"], help="VecEnv type of the trials")
+    p.add_argument("--vec-env", default="dummy", choices=["dummy", "subproc"], help="VecEnv type")
 
 
 def make_parser() -> argparse.ArgumentParser:

@@ -74,7 +74,7 @@ def test_train_maxent_sac_with_ere_and_normalize(tmp_path):
     ]
     assert main([*args, "--eval-episodes", "1", "--hyperparams", *overrides]) == 0
     folder = tmp_path / "maxent_sac" / "Pendulum-v1_1"
-    assert (folder / "vecnormalize.pkl").is_file()
+    assert (folder / "Pendulum-v1" / "vecnormalize.pkl").is_file()  # rl_zoo3's layout
     model = MaxEntSAC.load(folder / "Pendulum-v1.zip")
     assert model.replay_buffer_class is EREReplayBuffer
     assert model.lr_schedule(0.5) == pytest.approx(5e-4)

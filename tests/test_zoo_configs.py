@@ -1,13 +1,14 @@
 """Every entry of every zoo_configs/*.yml builds a model of its algorithm (catches typos in the files)."""
 
+import argparse
+
 import gymnasium as gym
 import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
 import pytest
 import yaml
-from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_maxent.cli import ALGOS, _algo_class
+from sb3_maxent.zoo.exp_manager import MaxEntExperimentManager
 from sb3_maxent.zoo.hyperparams import CONFIG_DIR, load_hyperparams
 
 ENTRIES = [
@@ -23,16 +24,14 @@ def test_every_algorithm_has_a_config_file():
 
 
 @pytest.mark.parametrize("algo, env_id", ENTRIES)
-def test_config_entry_builds_a_model(algo, env_id):
+def test_config_entry_builds_a_model(algo, env_id, tmp_path):
+    """Built the way ``sb3-maxent train`` builds it (rl_zoo3's ExperimentManager: wrappers, frame stacking,
+    VecNormalize), with a small buffer (the files' sizes would only cost memory here)."""
     assert gym.spec(env_id) is not None
-    hyperparams = load_hyperparams(algo, env_id)
-    assert hyperparams.pop("n_timesteps") > 0
-    policy = hyperparams.pop("policy")
-    env = make_vec_env(env_id, n_envs=int(hyperparams.pop("n_envs", 1)))
-    normalize = hyperparams.pop("normalize", False)
-    if normalize:
-        env = VecNormalize(env, **(normalize if isinstance(normalize, dict) else {}))
-    hyperparams["buffer_size"] = 1000  # the files' sizes would only cost memory here
-    model = _algo_class(algo)(policy, env, **hyperparams)
-    assert model.policy is not None
-    env.close()
+    assert load_hyperparams(algo, env_id)["n_timesteps"] > 0
+    manager = MaxEntExperimentManager(
+        argparse.Namespace(), algo, env_id, str(tmp_path), hyperparams={"buffer_size": 1000}, seed=0, verbose=0
+    )
+    model, _ = manager.setup_experiment()
+    assert isinstance(model, _algo_class(algo))
+    model.get_env().close()

@@ -38,3 +38,22 @@ MountainCar-v0:
   n_timesteps: !!float 1.2e5
   gamma: 0.98
   buffer_size: 10000
+
+# Atari: the paper's 100k-step setting (Christodoulou 2019, Table 3: lr 3e-4, batch 64, 20k warm-up steps,
+# an update every 4 steps, hard target updates every 8000 steps), with the package's default target
+# entropy ratio. Not measured here (no GPU).
+PongNoFrameskip-v4:
+  env_wrapper:
+    - stable_baselines3.common.atari_wrappers.AtariWrapper
+  frame_stack: 4
+  policy: CnnPolicy
+  n_timesteps: !!float 1e5
+  buffer_size: 100000
+  learning_rate: !!float 3e-4
+  batch_size: 64
+  learning_starts: 20000
+  train_freq: 4
+  gradient_steps: 1
+  tau: 1.0
+  target_update_interval: 2000
+  ent_coef: auto

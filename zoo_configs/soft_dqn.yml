@@ -53,3 +53,20 @@ MountainCar-v0:
   gradient_steps: 8
   ent_coef: exp_1_0.01_0.5
   policy_kwargs: {net_arch: [256, 256]}
+
+# Atari: rl_zoo3's DQN values for Atari with a constant temperature instead of epsilon-greedy.
+# Not measured here (no GPU).
+PongNoFrameskip-v4:
+  env_wrapper:
+    - stable_baselines3.common.atari_wrappers.AtariWrapper
+  frame_stack: 4
+  policy: CnnPolicy
+  n_timesteps: !!float 1e7
+  buffer_size: 100000
+  learning_rate: !!float 1e-4
+  batch_size: 32
+  learning_starts: 100000
+  target_update_interval: 1000
+  train_freq: 4
+  gradient_steps: 1
+  ent_coef: 0.01

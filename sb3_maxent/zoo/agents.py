@@ -62,8 +62,9 @@ def load_agent(
     if "Bullet" in env_id:
         import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
     env = make_vec_env(env_id, n_envs=1, seed=seed, env_kwargs={"render_mode": render_mode} if render_mode else None)
-    statistics = run / "vecnormalize.pkl"
-    if statistics.is_file():
+    # rl_zoo3 saves them in <run>/<env>/, older runs of this package in <run>/
+    statistics = next((p for p in (run / env_id / "vecnormalize.pkl", run / "vecnormalize.pkl") if p.is_file()), None)
+    if statistics is not None:
         env = load_vec_normalize(statistics, env, trusted=trusted)
         env.training, env.norm_reward = False, False
     model = algo_class(algo).load(model_path, env=env, trusted=trusted)
