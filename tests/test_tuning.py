@@ -204,3 +204,14 @@ def test_sampled_net_arch_is_merged_into_the_entrys_policy_kwargs(tmp_path):
     )
     policy_kwargs = load_hyperparams("maxent_sac", "Pendulum-v1", conf_file=tmp_path / "t.yml")["policy_kwargs"]
     assert policy_kwargs["log_std_init"] == -2.0 and policy_kwargs["net_arch"] in ([64, 64], [256, 256], [400, 300])
+
+
+def test_n_jobs_runs_worker_processes(tmp_path):
+    logs = str(tmp_path / "logs")
+    assert main(["tune", "--algo", "soft_dqn", "--env", "CartPole-v1", "-n", "200", "--n-trials", "1", "--n-jobs", "2",
+                 "-f", logs, *TINY, "--hyperparams", "learning_starts:50"]) == 0  # fmt: skip
+    study = optuna.load_study(
+        study_name="soft_dqn-CartPole-v1", storage=f"sqlite:///{tmp_path / 'logs/soft_dqn/optuna.db'}"
+    )
+    assert len(study.trials) == 2 and all(t.state == TrialState.COMPLETE for t in study.trials)
+    assert len({tuple(sorted(t.params.items())) for t in study.trials}) == 2
