@@ -162,6 +162,7 @@ def tune(args: argparse.Namespace) -> int:
         "heartbeat_interval": args.heartbeat_interval,
         "grace_period": args.grace_period,
         "vec_env": args.vec_env,
+        "fixed_params": _key_values(args.fix_params),
     }
     # the zoo reads the entry when the study is created: refuse bad keys and values here, on one line
     hyperparams = load_hyperparams(args.algo, args.env, conf_file=args.conf_file)
@@ -204,6 +205,14 @@ def _load(args: argparse.Namespace, render_mode: str | None) -> tuple[Any, Any, 
 
     _algo_class(args.algo)
     _check_env(args.env)
+    if args.pretrained:
+        from sb3_maxent import pretrained
+
+        try:
+            env = pretrained.load_env(args.algo, args.env, seed=args.seed, render_mode=render_mode)
+            return pretrained.agent_folder(args.algo, args.env), pretrained.load(args.algo, args.env, env=env), env
+        except KeyError as error:
+            raise UsageError(str(error.args[0])) from None
     try:
         run = find_run(args.log_folder, args.algo, args.env, args.exp_id)
         model, env = load_agent(run, args.algo, args.env, args.load_best, render_mode, args.seed, args.trusted)
@@ -231,6 +240,19 @@ def record_video(args: argparse.Namespace) -> int:
     folder = Path(args.output_folder or run / "videos")
     video = record(model, env, folder, args.n_timesteps, f"{args.algo}-{args.env}", deterministic=not args.stochastic)
     print(f"Wrote {video}")
+    return 0
+
+
+def package(args: argparse.Namespace) -> int:
+    from sb3_maxent import pretrained
+    from sb3_maxent.pretrained.build import package as to_hub
+
+    try:
+        source = pretrained.agent_folder(args.algo, args.env)
+    except KeyError as error:
+        raise UsageError(str(error.args[0])) from None
+    out = to_hub(source, args.algo, args.env, Path(args.output))
+    print(f"Wrote the hub folder {out} (upload it with huggingface_hub; not done here)")
     return 0
 
 
@@ -316,6 +338,13 @@ def _add_tuning_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--n-evaluations", type=int, default=2, help="evaluations per trial, for pruning")
     p.add_argument("--heartbeat-interval", type=int, default=60, help="seconds between a worker's heartbeats")
     p.add_argument("--grace-period", type=int, default=120, help="seconds without heartbeat before a trial is failed")
+    p.add_argument(
+        "--fix-params",
+        nargs="+",
+        default=[],
+        metavar="NAME:VALUE",
+        help="hold search-space parameters fixed, e.g. entropy:shannon replay:ere",
+    )
     p.add_argument("--vec-env", default="dummy", choices=["dummy", "subproc"], help="VecEnv type")
 
 
@@ -360,11 +389,21 @@ def make_parser() -> argparse.ArgumentParser:
             action="store_true",
             help="load with plain (cloud)pickle: only for files you made yourself (docs/guide/security.md)",
         )
+        p.add_argument(
+            "--pretrained", action="store_true", help="the agent shipped with the package (checksum verified)"
+        )
         if name == "enjoy":
             p.add_argument("--no-render", action="store_true", help="do not render the env")
         else:
             p.add_argument("-o", "--output-folder", default=None, help="video folder (default: <run>/videos)")
         p.set_defaults(func=func)
+
+    p = commands.add_parser("package", help="write a shipped agent as a Hugging Face hub folder")
+    p.add_argument("--algo", required=True, help=f"algorithm ({', '.join(sorted(ALGOS))})")
+    p.add_argument("--env", required=True, help="Gymnasium environment id")
+    p.add_argument("--pretrained", action="store_true", default=True, help="(the shipped agents are packaged)")
+    p.add_argument("-o", "--output", required=True, help="folder to write")
+    p.set_defaults(func=package)
 
     p = commands.add_parser("plot", help="plot episode returns of the runs of an algorithm (monitor files)")
     p.add_argument("--algo", required=True, help=f"algorithm ({', '.join(sorted(ALGOS))})")

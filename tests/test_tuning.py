@@ -215,3 +215,14 @@ def test_n_jobs_runs_worker_processes(tmp_path):
     )
     assert len(study.trials) == 2 and all(t.state == TrialState.COMPLETE for t in study.trials)
     assert len({tuple(sorted(t.params.items())) for t in study.trials}) == 2
+
+
+def test_fix_params_hold_part_of_the_space(tmp_path):
+    logs = str(tmp_path / "logs")
+    fixed = ["--fix-params", "entropy:tsallis", "ent_coef_mode:auto"]
+    assert main(["tune", "--algo", "sacd", "--env", "CartPole-v1", "-n", "200", "--n-trials", "2", "-f", logs, *TINY,
+                 *fixed, "--hyperparams", "learning_starts:50"]) == 0  # fmt: skip
+    db = tmp_path / "logs" / "sacd" / "optuna.db"
+    study = optuna.load_study(study_name="sacd-CartPole-v1", storage=f"sqlite:///{db}")
+    assert all(t.params["entropy"] == "tsallis" and t.params["ent_coef_mode"] == "auto" for t in study.trials)
+    assert all("entropic_index" in t.params for t in study.trials)  # the conditional parameter is sampled

@@ -18,6 +18,9 @@
 - **Dead workers.** Heartbeats are on (``--heartbeat-interval``, ``--grace-period``): a trial whose
   worker stopped beating (killed, machine lost) is marked failed by the next worker and retried once
   with the same parameters.
+- **Fixed parameters.** ``--fix-params entropy:shannon replay:ere`` holds raw search-space parameters
+  (the names of ``sb3_maxent.zoo.samplers``) fixed, through optuna's ``PartialFixedSampler``; they are
+  stored with each trial, so exports stay complete.
 - **Sampling.** ``--seed S`` seeds the sampler of local worker i with S + i (reproducible on one
   machine); without it each process seeds from fresh entropy, so workers started with the same
   command on many machines never draw the same parameters.
@@ -147,6 +150,17 @@ def _options_manager(options: dict[str, Any], url: str, worker: int) -> Any:
     return manager
 
 
+def _sampler(manager: Any, options: dict[str, Any]) -> optuna.samplers.BaseSampler:
+    """rl_zoo3's sampler, with ``--fix-params`` held fixed (optuna's ``PartialFixedSampler``)."""
+    sampler = manager._create_sampler(manager.sampler)
+    fixed = options.get("fixed_params") or {}
+    if fixed:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            sampler = optuna.samplers.PartialFixedSampler(fixed, sampler)
+    return sampler
+
+
 def create_study(options: dict[str, Any], url: str) -> optuna.Study:
     """Create (or load, when it exists) the study, recording the tuned config entry and the command."""
     from sb3_maxent.zoo.hyperparams import CONFIG_DIR, read_entry
@@ -157,7 +171,7 @@ def create_study(options: dict[str, Any], url: str) -> optuna.Study:
         lambda: optuna.create_study(
             storage=storage,
             study_name=options["study_name"],
-            sampler=manager._create_sampler(manager.sampler),
+            sampler=_sampler(manager, options),
             pruner=manager._create_pruner(manager.pruner),
             direction="maximize",
             load_if_exists=True,
@@ -186,7 +200,7 @@ def run_worker(options: dict[str, Any], worker: int = 0) -> int:
     study = optuna.load_study(
         study_name=options["study_name"],
         storage=storage,
-        sampler=manager._create_sampler(manager.sampler),
+        sampler=_sampler(manager, options),
         pruner=manager._create_pruner(manager.pruner),
     )
     max_total = options.get("max_total_trials")

@@ -1,0 +1,178 @@
+"""Train an agent with the zoo command and add it to the shipped agents (maintainers), or package one for the hub.
+
+    python -m sb3_maxent.pretrained.build --algo sacd --env CartPole-v1 --seed 0
+    sb3-maxent package --algo sacd --env CartPole-v1 --pretrained -o hub/sacd-CartPole-v1
+
+``build`` runs ``sb3-maxent train`` (the YAML entry of ``zoo_configs/``, no override unless
+``--hyperparams``), evaluates the result over ``--eval-episodes`` deterministic episodes of an env
+seeded with ``--eval-seed`` (the protocol :func:`sb3_maxent.pretrained.evaluate` repeats), and writes
+the agent folder, its model card and its index entry with the checksum and the expected return.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sb3_maxent import pretrained
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import stable_baselines3
+    import torch
+
+    import sb3_maxent
+
+    return {
+        "sb3_maxent": sb3_maxent.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+        "gymnasium": gymnasium.__version__,
+        "python": platform.python_version(),
+    }
+
+
+def tolerance_for(mean: float, std: float) -> float:
+    """Allowed deviation of a re-evaluation: the larger of 10% of |mean|, one episode std, and 1."""
+    return round(max(0.1 * abs(mean), std, 1.0), 2)
+
+
+def model_card(algo: str, env_id: str, info: dict[str, Any], hyperparams: dict[str, Any]) -> str:
+    """A README in the Hugging Face hub's format for SB3 models (YAML metadata, then text)."""
+    metadata = {
+        "library_name": "stable-baselines3",
+        "tags": [env_id, "deep-reinforcement-learning", "reinforcement-learning", "stable-baselines3", "sb3_maxent"],
+        "model-index": [
+            {
+                "name": info["class"],
+                "results": [
+                    {
+                        "task": {"type": "reinforcement-learning", "name": "reinforcement-learning"},
+                        "dataset": {"name": env_id, "type": env_id},
+                        "metrics": [
+                            {
+                                "type": "mean_reward",
+                                "value": f"{info['expected_return']:.2f} +/- {info['return_std']:.2f}",
+                                "name": "mean_reward",
+                            }
+                        ],
+                    }
+                ],
+            }
+        ],
+    }
+    return (
+        "---\n"
+        + yaml.safe_dump(metadata, sort_keys=False)
+        + "---\n\n"
+        + f"# {info['class']} ({algo}) on {env_id}\n\n"
+        + f"Trained with sb3_maxent's zoo command for {info['n_timesteps']} steps, seed {info['seed']}:\n\n"
+        + f"```bash\n{info['command']}\n```\n\n"
+        + f"Deterministic return over {info['eval_episodes']} episodes (env seed {info['eval_seed']}): "
+        + f"**{info['expected_return']:.2f} ± {info['return_std']:.2f}**.\n\n"
+        + "Load it in one line:\n\n"
+        + f'```python\nimport sb3_maxent.pretrained\nmodel = sb3_maxent.pretrained.load("{algo}", "{env_id}")\n```\n\n'
+        + f"Hyperparameters (`config.yml`):\n\n```yaml\n{yaml.safe_dump(hyperparams, sort_keys=True)}```\n\n"
+        + f"Library versions: {', '.join(f'{k} {v}' for k, v in info['versions'].items())}.\n"
+    )
+
+
+def build(
+    algo: str, env_id: str, seed: int, overrides: list[str], eval_episodes: int, eval_seed: int
+) -> dict[str, Any]:
+    from sb3_maxent.cli import main
+    from sb3_maxent.zoo.agents import find_run
+    from sb3_maxent.zoo.registry import ALGO_CLASSES
+
+    command = ["train", "--algo", algo, "--env", env_id, "--seed", str(seed), "--eval-freq", "-1"]
+    command += ["--eval-episodes", "0"] + (["--hyperparams", *overrides] if overrides else [])
+    with tempfile.TemporaryDirectory() as logs:
+        if main([*command, "-f", logs]) != 0:
+            raise SystemExit("training failed")
+        run = find_run(logs, algo, env_id)
+        folder_name = f"{algo}/{env_id}"
+        folder = pretrained.AGENTS_DIR / folder_name
+        if folder.exists():
+            shutil.rmtree(folder)
+        folder.mkdir(parents=True)
+        model_name = f"{algo}-{env_id}.zip"
+        shutil.copy(run / f"{env_id}.zip", folder / model_name)
+        for name in ("config.yml", "vecnormalize.pkl"):
+            if (run / env_id / name).is_file():
+                shutil.copy(run / env_id / name, folder / name)
+    info: dict[str, Any] = {
+        "algo": algo,
+        "env_id": env_id,
+        "class": ALGO_CLASSES[algo],
+        "folder": folder_name,
+        "model": model_name,
+        "sha256": pretrained.sha256(folder / model_name),
+        "seed": seed,
+        "command": "sb3-maxent " + " ".join(command),
+        "eval_episodes": eval_episodes,
+        "eval_seed": eval_seed,
+        "versions": _versions(),
+    }
+    agents = pretrained.index()
+    agents[f"{algo}/{env_id}"] = {**info, "expected_return": 0.0, "return_std": 0.0, "tolerance": 0.0}
+    pretrained.INDEX_FILE.write_text(json.dumps(agents, indent=2, sort_keys=True) + "\n")
+    mean, std = pretrained.evaluate(algo, env_id)
+    from sb3_maxent.zoo.hyperparams import read_entry
+
+    hyperparams = read_entry(folder / "config.yml", env_id) if (folder / "config.yml").is_file() else {}
+    info.update(
+        expected_return=round(mean, 2),
+        return_std=round(std, 2),
+        tolerance=tolerance_for(mean, std),
+        n_timesteps=int(dict(hyperparams).get("n_timesteps", 0)),
+    )
+    agents[f"{algo}/{env_id}"] = info
+    pretrained.INDEX_FILE.write_text(json.dumps(agents, indent=2, sort_keys=True) + "\n")
+    (folder / "command.txt").write_text(info["command"] + "\n")
+    (folder / "versions.json").write_text(json.dumps(info["versions"], indent=2) + "\n")
+    results = {"mean_reward": mean, "std_reward": std, "n_eval_episodes": eval_episodes, "eval_seed": eval_seed}
+    (folder / "results.json").write_text(json.dumps(results, indent=2) + "\n")
+    (folder / "README.md").write_text(model_card(algo, env_id, info, hyperparams))
+    return info
+
+
+def package(source: Path, algo: str, env_id: str, out: Path) -> Path:
+    """Copy an agent folder into the hub layout rl_zoo3's ``push_to_hub`` uploads: ``<algo>-<env>.zip``,
+    ``config.yml``, ``env_kwargs.yml``, ``vec_normalize.pkl`` (if any), ``results.json``, ``README.md``."""
+    out.mkdir(parents=True, exist_ok=True)
+    info = pretrained.entry(algo, env_id)
+    shutil.copy(source / info["model"], out / f"{algo}-{env_id}.zip")
+    for name in ("config.yml", "results.json", "README.md"):
+        if (source / name).is_file():
+            shutil.copy(source / name, out / name)
+    if (source / "vecnormalize.pkl").is_file():
+        shutil.copy(source / "vecnormalize.pkl", out / "vec_normalize.pkl")
+    (out / "env_kwargs.yml").write_text("{}\n")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", required=True)
+    parser.add_argument("--env", required=True)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--hyperparams", nargs="*", default=[])
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--eval-seed", type=int, default=1000)
+    args = parser.parse_args(argv)
+    info = build(args.algo, args.env, args.seed, args.hyperparams, args.eval_episodes, args.eval_seed)
+    print(json.dumps(info, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
