@@ -52,6 +52,14 @@ def run_once(
     )
 
 
+def report(result: RunResult) -> str:
+    """One line per finished run, printed as the benchmarks go."""
+    return (
+        f"{result.env_id} {result.algo} seed={result.seed}: {result.mean_return:.1f} ± {result.std_return:.1f} "
+        f"({result.steps_per_second:.0f} steps/s)"
+    )
+
+
 def summary_table(results: list[RunResult]) -> str:
     """Markdown table: mean ± std across seeds of the final return, and median env-steps/s."""
     rows = [

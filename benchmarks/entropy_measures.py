@@ -20,7 +20,7 @@ from typing import Any
 
 from stable_baselines3 import SAC
 
-from benchmarks.common import RunResult, read_csvs, run_once, summary_table, write_csv
+from benchmarks.common import RunResult, read_csvs, report, run_once, summary_table, write_csv
 from sb3_maxent import SACD, MaxEntSAC
 from sb3_maxent.zoo.hyperparams import load_hyperparams
 
@@ -76,11 +76,7 @@ def main() -> None:
                         hyperparams["n_entropy_samples"] = 8  # Rényi needs >= 2 samples per state
                 result = run_once(name, cls, env_id, hyperparams, seed)
                 results.append(result)
-                print(
-                    f"{env_id} {name} seed={seed}: {result.mean_return:.1f} ± {result.std_return:.1f} "
-                    f"({result.steps_per_second:.0f} steps/s)",
-                    flush=True,
-                )
+                print(report(result), flush=True)
                 write_csv(results, args.out / f"results_{'_'.join(args.envs)}_{'_'.join(map(str, args.seeds))}.csv")
     print(summary_table(results))
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import rl_zoo3
 from stable_baselines3 import DQN
 
-from benchmarks.common import RunResult, read_csvs, run_once, summary_table, write_csv
+from benchmarks.common import RunResult, read_csvs, report, run_once, summary_table, write_csv
 from sb3_maxent import SACD
 from sb3_maxent.zoo.hyperparams import load_hyperparams
 
@@ -47,11 +47,7 @@ def main() -> None:
                 hyperparams["n_timesteps"] = BUDGETS[env_id]
                 result = run_once(name, algo_class, env_id, hyperparams, seed)
                 results.append(result)
-                print(
-                    f"{env_id} {name} seed={seed}: {result.mean_return:.1f} ± {result.std_return:.1f} "
-                    f"({result.steps_per_second:.0f} steps/s)",
-                    flush=True,
-                )
+                print(report(result), flush=True)
             write_csv(results, args.out / f"results_{'_'.join(args.envs)}_{'_'.join(args.algos)}.csv")
     print(summary_table(results))
 

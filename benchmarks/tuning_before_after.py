@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from benchmarks.common import RunResult, run_once, summary_table, write_csv
+from benchmarks.common import RunResult, report, run_once, summary_table, write_csv
 from sb3_maxent.cli import _key_values
 from sb3_maxent.zoo.hyperparams import convert_hyperparams, load_hyperparams
 from sb3_maxent.zoo.registry import algo_class
@@ -41,7 +41,7 @@ def main() -> None:
             hyperparams = {**hyperparams, "n_timesteps": args.n_timesteps}
             result = run_once(f"{args.algo} {label}", algo_class(args.algo), args.env, hyperparams, seed)
             results.append(result)
-            print(f"{args.env} {label} seed={seed}: {result.mean_return:.1f} ± {result.std_return:.1f}", flush=True)
+            print(report(result), flush=True)
             write_csv(results, args.out / f"results_{args.algo}_{args.env}.csv")
     print(summary_table(results))
 
