@@ -58,6 +58,9 @@ def test_train_saves_and_evaluates(tmp_path, capsys):
     model = SACD.load(path)
     assert model.ent_coef == "lin_0.5_0.05" and model.num_timesteps == 300
     assert model.policy.net_arch == [8]
+    # config.yml is plain YAML (no Python tags) and a ready conf file for the same env
+    saved = load_hyperparams("sacd", "CartPole-v1", conf_file=path.parent / "CartPole-v1" / "config.yml")
+    assert saved["learning_starts"] == 100 and saved["policy_kwargs"] == {"net_arch": [8]}
     assert main([*args, "--eval-episodes", "0", *overrides]) == 0  # a second run gets the next folder
     assert (tmp_path / "sacd" / "CartPole-v1_2" / "CartPole-v1.zip").is_file()
 

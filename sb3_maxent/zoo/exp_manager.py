@@ -15,6 +15,7 @@ callbacks, the objective, is rl_zoo3's):
 from __future__ import annotations
 
 import math
+import sys
 from collections import OrderedDict
 from typing import Any
 
@@ -25,6 +26,22 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_maxent.common.checks import VecCheckFinite
 from sb3_maxent.zoo.hyperparams import CONFIG_DIR, check_keys, convert_hyperparams, read_entry
 from sb3_maxent.zoo.registry import algo_class, register
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
+def _is_data(value: Any) -> bool:
+    if isinstance(value, (list, tuple)):
+        return all(_is_data(v) for v in value)
+    if isinstance(value, dict):
+        return all(isinstance(k, str) and _is_data(v) for k, v in value.items())
+    return value is None or isinstance(value, (str, int, float, bool))
 
 
 class NonFiniteObjectiveError(RuntimeError):
@@ -65,6 +82,27 @@ class MaxEntExperimentManager(ExperimentManager):
         if self.verbose > 0:
             print(f"Hyperparameters from {self.config} (tuned ones are overridden): {dict(saved)}")
         return convert_hyperparams(raw), saved
+
+    def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
+        """``config.yml`` as a ready ``zoo_configs`` entry (``{env_id: {...}}``, plain YAML: rl_zoo3 dumps an
+        ``OrderedDict`` with Python tags that safe loaders refuse), ``args.yml`` and ``command.txt`` without
+        the storage password."""
+        from pathlib import Path
+
+        import yaml
+
+        from sb3_maxent.zoo.tuning import redact
+
+        folder = Path(self.params_path)
+        entry = {self.env_name.gym_id: _plain(dict(saved_hyperparams))}
+        (folder / "config.yml").write_text(yaml.safe_dump(entry, sort_keys=True, default_flow_style=None))
+        args = {key: _plain(value) for key, value in sorted(vars(self.args).items()) if _is_data(value)}
+        if args.get("storage"):
+            args["storage"] = redact(args["storage"])
+        (folder / "args.yml").write_text(yaml.safe_dump(args, sort_keys=True))
+        command = " ".join(redact(a) if "://" in a else a for a in sys.orig_argv)
+        (folder / "command.txt").write_text(command + "\n")
+        print(f"Log path: {self.save_path}")
 
     def create_log_folder(self) -> None:
         if not self.optimize_hyperparameters:  # trials keep no run folder of their own
