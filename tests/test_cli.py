@@ -106,3 +106,14 @@ def test_bad_input_exits_2_with_one_line(extra, message, tmp_path):
     assert message in result.stderr
     assert "Traceback" not in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_unknown_key_suggests_the_closest(tmp_path):
+    from sb3_maxent import SACD
+    from sb3_maxent.zoo.hyperparams import check_keys
+
+    with pytest.raises(
+        ConfigError, match="unknown hyperparameter 'learnig_rate' for SACD; did you mean 'learning_rate'"
+    ):
+        check_keys(SACD, {"learnig_rate": 1e-3})
+    check_keys(SACD, {"learning_rate": 1e-3, "n_timesteps": 10, "frame_stack": 4})  # zoo keys are accepted

@@ -51,3 +51,67 @@ InvertedPendulumSwingupBulletEnv-v0:
 InvertedDoublePendulumBulletEnv-v0:
   <<: *bullet
   n_timesteps: !!float 5e5
+
+MountainCarContinuous-v0:
+  n_timesteps: !!float 5e4
+  policy: MlpPolicy
+  learning_rate: !!float 3e-4
+  buffer_size: 50000
+  batch_size: 512
+  ent_coef: 0.1
+  train_freq: 32
+  gradient_steps: 32
+  gamma: 0.9999
+  tau: 0.01
+  learning_starts: 0
+  use_sde: true
+  policy_kwargs: {log_std_init: -3.67, net_arch: [64, 64], use_expln: true}
+  replay_buffer_class: EREReplayBuffer
+  replay_buffer_kwargs: {eta0: 0.994, c_min: 5000}
+
+LunarLanderContinuous-v3:
+  n_timesteps: !!float 5e5
+  policy: MlpPolicy
+  batch_size: 256
+  learning_rate: lin_7.3e-4
+  buffer_size: 1000000
+  ent_coef: auto
+  gamma: 0.99
+  tau: 0.01
+  train_freq: 1
+  gradient_steps: 1
+  learning_starts: 10000
+  policy_kwargs: {net_arch: [400, 300]}
+  replay_buffer_class: EREReplayBuffer
+  replay_buffer_kwargs: {eta0: 0.994, c_min: 5000}
+
+BipedalWalker-v3:
+  n_timesteps: !!float 5e5
+  policy: MlpPolicy
+  learning_rate: !!float 7.3e-4
+  buffer_size: 300000
+  batch_size: 256
+  ent_coef: auto
+  gamma: 0.98
+  tau: 0.02
+  train_freq: 64
+  gradient_steps: 64
+  learning_starts: 10000
+  use_sde: true
+  policy_kwargs: {log_std_init: -3, net_arch: [400, 300], use_expln: true}
+  replay_buffer_class: EREReplayBuffer
+  replay_buffer_kwargs: {eta0: 0.994, c_min: 5000}
+
+HumanoidBulletEnv-v0:
+  normalize: {norm_obs: true, norm_reward: false}
+  n_timesteps: !!float 2e7
+  policy: MlpPolicy
+  learning_rate: lin_3e-4
+  buffer_size: 1000000
+  batch_size: 64
+  ent_coef: auto
+  train_freq: 1
+  gradient_steps: 1
+  learning_starts: 1000
+  replay_buffer_class: EREReplayBuffer
+  replay_buffer_kwargs: {eta0: 0.994, c_min: 5000}
