@@ -80,7 +80,8 @@ def model_card(algo: str, env_id: str, info: dict[str, Any], hyperparams: dict[s
         + f"Deterministic return over {info['eval_episodes']} episodes (env seed {info['eval_seed']}): "
         + f"**{info['expected_return']:.2f} ± {info['return_std']:.2f}**.\n\n"
         + "Load it in one line:\n\n"
-        + f'```python\nimport sb3_maxent.pretrained\nmodel = sb3_maxent.pretrained.load("{algo}", "{env_id}")\n```\n\n'
+        + "```python\nimport sb3_maxent.pretrained\n\n"
+        + f'model = sb3_maxent.pretrained.load("{algo}", "{env_id}")\n```\n\n'
         + f"Hyperparameters (`config.yml`):\n\n```yaml\n{yaml.safe_dump(hyperparams, sort_keys=True)}```\n\n"
         + f"Library versions: {', '.join(f'{k} {v}' for k, v in info['versions'].items())}.\n"
     )

@@ -1,0 +1,1 @@
+Pendulum-v1: {learning_rate: 0.001, n_timesteps: 20000, policy: MlpPolicy}
