@@ -14,11 +14,24 @@ def test_parse_literal_reads_data():
     assert parse_literal("dict(net_arch=[64, 64], n_critics=3)") == {"net_arch": [64, 64], "n_critics": 3}
     assert parse_literal("{'a': (1, -2.5e-3)}") == {"a": (1, -0.0025)}
     assert parse_literal("1e-3") == 0.001
+    import torch as th
+
+    kwargs = parse_literal("dict(activation_fn=nn.ReLU, optimizer_class=th.optim.AdamW, net_arch=[8])")
+    assert kwargs == {"activation_fn": th.nn.ReLU, "optimizer_class": th.optim.AdamW, "net_arch": [8]}
+    assert parse_literal("torch.nn.Tanh") is th.nn.Tanh
 
 
 @pytest.mark.parametrize(
     "code",
-    ["__import__('os').system('touch /tmp/pwned')", "dict(a=open('x'))", "nn.ReLU", "lambda: 1", "[x for x in ()]"],
+    [
+        "__import__('os').system('touch /tmp/pwned')",
+        "dict(a=open('x'))",
+        "nn.Module",
+        "os.system",
+        "nn.ReLU()",
+        "lambda: 1",
+        "[x for x in ()]",
+    ],
 )
 def test_parse_literal_refuses_code(code):
     with pytest.raises(ConfigError, match=r"not allowed|not a literal"):

@@ -54,6 +54,31 @@ _ConfigLoader.add_implicit_resolver(
 )
 
 
+#: Names a config string may use, e.g. ``"dict(activation_fn=nn.ReLU, optimizer_class=th.optim.AdamW)"``.
+ACTIVATIONS = ("ReLU", "Tanh", "ELU", "LeakyReLU", "SiLU", "GELU", "Sigmoid", "Softplus", "Mish")
+OPTIMIZERS = ("Adam", "AdamW", "RMSprop", "SGD")
+
+
+def _allowed_names() -> dict[str, Any]:
+    import torch as th
+
+    names: dict[str, Any] = {}
+    for prefix in ("nn", "th.nn", "torch.nn"):
+        names.update({f"{prefix}.{name}": getattr(th.nn, name) for name in ACTIVATIONS})
+    for prefix in ("th.optim", "torch.optim"):
+        names.update({f"{prefix}.{name}": getattr(th.optim, name) for name in OPTIMIZERS})
+    return names
+
+
+def _dotted(node: ast.AST) -> str | None:
+    if isinstance(node, ast.Name):
+        return node.id
+    if isinstance(node, ast.Attribute):
+        base = _dotted(node.value)
+        return None if base is None else f"{base}.{node.attr}"
+    return None
+
+
 def _literal(node: ast.AST, text: str) -> Any:
     if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
         return {kw.arg: _literal(kw.value, text) for kw in node.keywords if kw.arg is not None}
@@ -66,9 +91,13 @@ def _literal(node: ast.AST, text: str) -> Any:
         return -_literal(node.operand, text)
     if isinstance(node, ast.Constant):
         return node.value
+    name = _dotted(node)
+    if name is not None and name in _allowed_names():
+        return _allowed_names()[name]
     raise ConfigError(
-        f"{text!r} is not allowed: only literals (numbers, strings, lists, tuples) and dict(...) are read "
-        "from configs; nothing is evaluated as code."
+        f"{text!r} is not allowed: only literals (numbers, strings, lists, tuples), dict(...) and the names "
+        f"nn.<{'|'.join(ACTIVATIONS)}> and th.optim.<{'|'.join(OPTIMIZERS)}> are read from configs; "
+        "nothing is evaluated as code."
     )
 
 
