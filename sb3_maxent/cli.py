@@ -23,6 +23,7 @@ from sb3_maxent.zoo.hyperparams import (
     ConfigError,
     check_keys,
     convert_hyperparams,
+    is_data,
     load_hyperparams,
     parse_literal,
 )
@@ -52,9 +53,12 @@ def _key_values(pairs: list[str]) -> dict[str, Any]:
         if not sep or not key:
             raise UsageError(f"--hyperparams {pair!r}: write key:value, e.g. learning_rate:0.001")
         try:
-            values[key] = parse_literal(text)
+            value = parse_literal(text)
         except ConfigError:
-            values[key] = text  # a bare word such as auto or lin_0.5_0.005
+            value = text  # a bare word such as auto or lin_0.5_0.005
+        # names such as nn.ReLU stay text: hyperparameters are saved (config.yml, the study) as data and
+        # converted when the model is built
+        values[key] = value if is_data(value) else text
     return values
 
 

@@ -130,3 +130,17 @@ def test_unknown_key_suggests_the_closest(tmp_path):
     ):
         check_keys(SACD, {"learnig_rate": 1e-3})
     check_keys(SACD, {"learning_rate": 1e-3, "n_timesteps": 10, "frame_stack": 4})  # zoo keys are accepted
+
+
+def test_train_with_an_activation_name_saves_data(tmp_path):
+    import torch as th
+
+    args = ["train", "--algo", "sacd", "--env", "CartPole-v1", "-n", "100", "-f", str(tmp_path), "--eval-episodes", "0"]
+    assert (
+        main([*args, "--hyperparams", "learning_starts:50", "policy_kwargs:dict(net_arch=[8],activation_fn=nn.Tanh)"])
+        == 0
+    )
+    run = tmp_path / "sacd" / "CartPole-v1_1"
+    assert SACD.load(run / "CartPole-v1.zip").policy.activation_fn is th.nn.Tanh
+    saved = load_hyperparams("sacd", "CartPole-v1", conf_file=run / "CartPole-v1" / "config.yml")
+    assert saved["policy_kwargs"]["activation_fn"] is th.nn.Tanh  # saved as the text, read back through the allow-list

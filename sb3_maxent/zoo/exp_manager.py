@@ -24,24 +24,8 @@ from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_maxent.common.checks import VecCheckFinite
-from sb3_maxent.zoo.hyperparams import CONFIG_DIR, check_keys, convert_hyperparams, read_entry
+from sb3_maxent.zoo.hyperparams import CONFIG_DIR, check_keys, convert_hyperparams, is_data, read_entry, to_plain
 from sb3_maxent.zoo.registry import algo_class, register
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    return value
-
-
-def _is_data(value: Any) -> bool:
-    if isinstance(value, (list, tuple)):
-        return all(_is_data(v) for v in value)
-    if isinstance(value, dict):
-        return all(isinstance(k, str) and _is_data(v) for k, v in value.items())
-    return value is None or isinstance(value, (str, int, float, bool))
 
 
 class NonFiniteObjectiveError(RuntimeError):
@@ -94,9 +78,9 @@ class MaxEntExperimentManager(ExperimentManager):
         from sb3_maxent.zoo.tuning import redact
 
         folder = Path(self.params_path)
-        entry = {self.env_name.gym_id: _plain(dict(saved_hyperparams))}
+        entry = {self.env_name.gym_id: to_plain(dict(saved_hyperparams))}
         (folder / "config.yml").write_text(yaml.safe_dump(entry, sort_keys=True, default_flow_style=None))
-        args = {key: _plain(value) for key, value in sorted(vars(self.args).items()) if _is_data(value)}
+        args = {key: to_plain(value) for key, value in sorted(vars(self.args).items()) if is_data(value)}
         if args.get("storage"):
             args["storage"] = redact(args["storage"])
         (folder / "args.yml").write_text(yaml.safe_dump(args, sort_keys=True))

@@ -101,6 +101,24 @@ def _literal(node: ast.AST, text: str) -> Any:
     )
 
 
+def to_plain(value: Any) -> Any:
+    """Tuples as lists, recursively: what ``yaml.safe_dump`` and JSON write as plain data."""
+    if isinstance(value, (list, tuple)):
+        return [to_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: to_plain(v) for k, v in value.items()}
+    return value
+
+
+def is_data(value: Any) -> bool:
+    """Whether ``value`` is plain data (no class, function or object), recursively."""
+    if isinstance(value, (list, tuple)):
+        return all(is_data(v) for v in value)
+    if isinstance(value, dict):
+        return all(isinstance(k, str) and is_data(v) for k, v in value.items())
+    return value is None or isinstance(value, (str, int, float, bool))
+
+
 def parse_literal(text: str) -> Any:
     """Read a string such as ``"dict(net_arch=[64, 64])"`` as data, refusing any other code."""
     try:

@@ -282,18 +282,9 @@ def summary(study: optuna.Study) -> str:
     return "\n".join(lines)
 
 
-def _plain(value: Any) -> Any:
-    if isinstance(value, tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, list):
-        return [_plain(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    return value
-
-
 def trial_entry(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> dict[str, Any]:
     """The zoo_configs entry a trial trained: the study's base entry updated with the converted parameters."""
+    from sb3_maxent.zoo.hyperparams import to_plain
     from sb3_maxent.zoo.samplers import CONVERTERS
 
     base = json.loads(study.user_attrs.get("base_hyperparams", "{}"))
@@ -304,7 +295,7 @@ def trial_entry(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> dict[st
         base["policy_kwargs"] = parse_literal(base["policy_kwargs"])
     if isinstance(base.get("policy_kwargs"), dict) and "policy_kwargs" in tuned:  # merged, as in the trials
         tuned["policy_kwargs"] = {**base["policy_kwargs"], **tuned["policy_kwargs"]}
-    return _plain({**base, **tuned})
+    return to_plain({**base, **tuned})
 
 
 def export(study: optuna.Study, top: int = 1) -> list[str]:
