@@ -385,3 +385,22 @@ def test_dict_observations_need_multi_input_policy(model_class):
 
     with pytest.raises(ValueError, match="MultiInputPolicy"):
         model_class("MlpPolicy", DictEnv())
+
+
+def test_a_module_that_is_not_imported_is_never_imported(tmp_path):
+    """Importing can run code (a package's __main__): the unpickler only looks in modules already loaded."""
+    import sys
+
+    module = "numpy.f2py.__main__"  # a hand-written pickle: FRAME, two strings, STACK_GLOBAL, STOP
+    assert module not in sys.modules
+    data = (
+        b"\x80\x04\x95"
+        + b"\x00" * 8
+        + b"\x8c"
+        + bytes([len(module)])
+        + module.encode()
+        + b"\x94\x8c\x04main\x94\x93\x94."
+    )
+    with pytest.raises(ModelLoadError, match="not on the allow-list"):
+        safe_loads(data, "x.pkl", "part")
+    assert module not in sys.modules

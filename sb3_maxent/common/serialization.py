@@ -8,8 +8,9 @@ the names SB3 and this package actually store:
 
 - a short list of data-building functions of numpy, collections and torch (``numpy.dtype``, the numpy
   array and random-generator rebuilders, ``collections.deque``, ``torch.device``, ...),
-- classes of trusted packages (gymnasium, stable_baselines3, sb3_contrib, sb3_maxent, torch, numpy)
-  that derive from a known data type: spaces, policies, feature extractors, replay buffers, action
+- classes of trusted packages (gymnasium, stable_baselines3, sb3_contrib, sb3_maxent, torch, numpy),
+  from modules that are already imported (the unpickler imports nothing), that derive from a known
+  data type: spaces, policies, feature extractors, replay buffers, action
   noise, schedules, running statistics, activation functions, optimizers, bit generators,
 - what the user registers with :func:`add_safe_globals` (e.g. their own features extractor class).
 
@@ -23,13 +24,13 @@ from __future__ import annotations
 
 import base64
 import binascii
-import importlib
 import io
 import json
 import math
 import os
 import pathlib
 import pickle
+import sys
 import zipfile
 from collections.abc import Iterable
 from typing import Any
@@ -172,9 +173,11 @@ class RestrictedUnpickler(pickle.Unpickler):
             return _user_safe_globals[(module, name)]
         if (module, name) in _SAFE_FUNCTIONS:
             return super().find_class(module, name)
-        # No dotted names (they walk attributes: "os.system" hides behind an allowed module)
-        if "." not in name and module.split(".")[0] in _TRUSTED_PACKAGES:
-            obj = getattr(importlib.import_module(module), name, None)
+        # No dotted names (they walk attributes: "os.system" hides behind an allowed module), and only
+        # modules already imported: importing one can run code (a package's __main__, for instance)
+        loaded = sys.modules.get(module)
+        if "." not in name and module.split(".")[0] in _TRUSTED_PACKAGES and loaded is not None:
+            obj = getattr(loaded, name, None)
             if isinstance(obj, type) and (issubclass(obj, _safe_bases()) or _is_activation(obj)):
                 return obj
         raise ModelLoadError(
