@@ -21,23 +21,21 @@ class AgentNotFoundError(FileNotFoundError):
 
 
 def find_run(log_folder: str | Path, algo: str, env_id: str, exp_id: int = 0) -> Path:
-    """``<log_folder>/<algo>/<env_id>_<exp_id>``; ``exp_id=0`` picks the latest run."""
+    """``<log_folder>/<algo>/<env_id>_<exp_id>``; ``exp_id=0`` picks the latest run (rl_zoo3's rule)."""
+    from rl_zoo3.utils import get_latest_run_id
+
     folder = Path(log_folder) / algo
-    runs = {}
-    for path in folder.glob(f"{env_id}_*"):
-        suffix = path.name[len(env_id) + 1 :]
-        if suffix.isdigit() and path.is_dir():
-            runs[int(suffix)] = path
-    if not runs:
-        raise AgentNotFoundError(
-            f"no run of {algo} on {env_id} in {folder}: train one with "
-            f"'sb3-maxent train --algo {algo} --env {env_id} -f {log_folder}'"
-        )
     if exp_id == 0:
-        return runs[max(runs)]
-    if exp_id not in runs:
-        raise AgentNotFoundError(f"no run {env_id}_{exp_id} in {folder}; runs there: {sorted(runs)}")
-    return runs[exp_id]
+        exp_id = get_latest_run_id(str(folder), env_id)
+        if exp_id == 0:
+            raise AgentNotFoundError(
+                f"no run of {algo} on {env_id} in {folder}: train one with "
+                f"'sb3-maxent train --algo {algo} --env {env_id} -f {log_folder}'"
+            )
+    run = folder / f"{env_id}_{exp_id}"
+    if not run.is_dir():
+        raise AgentNotFoundError(f"no run {run.name} in {folder}")
+    return run
 
 
 def load_agent(
@@ -107,10 +105,10 @@ def record_video(
         action, _ = model.predict(obs, deterministic=deterministic)
         obs, _, _, _ = recorder.step(action)
     recorder.close()
-    videos = sorted(video_folder.glob(f"{name_prefix}*.mp4"), key=lambda p: p.stat().st_mtime)
-    if not videos:
-        raise RuntimeError(f"VecVideoRecorder wrote no video to {video_folder}")
-    return videos[-1]
+    video = Path(recorder.video_path)
+    if not video.is_file():
+        raise RuntimeError(f"VecVideoRecorder wrote no video to {video}")
+    return video
 
 
 def plot_runs(log_folder: str | Path, algo: str, env_ids: list[str], out: str | Path, window: int = 20) -> Path:
