@@ -21,10 +21,7 @@ from sb3_maxent.common.checks import NonFiniteValueError
 from sb3_maxent.common.serialization import ModelLoadError
 from sb3_maxent.zoo.hyperparams import (
     ConfigError,
-    check_keys,
-    convert_hyperparams,
     is_data,
-    load_hyperparams,
     parse_literal,
 )
 from sb3_maxent.zoo.registry import ALGO_CLASSES
@@ -168,9 +165,7 @@ def tune(args: argparse.Namespace) -> int:
         "vec_env": args.vec_env,
         "fixed_params": _key_values(args.fix_params),
     }
-    # the zoo reads the entry when the study is created: refuse bad keys and values here, on one line
-    hyperparams = load_hyperparams(args.algo, args.env, conf_file=args.conf_file)
-    check_keys(_algo_class(args.algo), convert_hyperparams({**hyperparams, **options["hyperparams"]}))
+    # bad keys and values raise ConfigError when the study's entry is read: one line, exit 2
     tuning.tune(options)
     return 0
 

@@ -144,3 +144,14 @@ def test_train_with_an_activation_name_saves_data(tmp_path):
     assert SACD.load(run / "CartPole-v1.zip").policy.activation_fn is th.nn.Tanh
     saved = load_hyperparams("sacd", "CartPole-v1", conf_file=run / "CartPole-v1" / "config.yml")
     assert saved["policy_kwargs"]["activation_fn"] is th.nn.Tanh  # saved as the text, read back through the allow-list
+
+
+def test_literal_text_is_the_inverse_of_parse_literal():
+    import torch as th
+
+    from sb3_maxent.zoo.hyperparams import literal_text
+
+    value = {"activation_fn": th.nn.ReLU, "net_arch": [64, 64], "optimizer_class": th.optim.AdamW, "t": (1,)}
+    assert parse_literal(literal_text(value)) == value
+    with pytest.raises(ConfigError, match="neither data nor an allow-listed name"):
+        literal_text({"f": print})

@@ -226,3 +226,24 @@ def test_fix_params_hold_part_of_the_space(tmp_path):
     study = optuna.load_study(study_name="sacd-CartPole-v1", storage=f"sqlite:///{db}")
     assert all(t.params["entropy"] == "tsallis" and t.params["ent_coef_mode"] == "auto" for t in study.trials)
     assert all("entropic_index" in t.params for t in study.trials)  # the conditional parameter is sampled
+
+
+def test_export_keeps_activation_names_of_the_entry(tmp_path):
+    import torch as th
+
+    conf = tmp_path / "conf.yml"
+    conf.write_text(
+        'CartPole-v1:\n  n_timesteps: 200\n  learning_starts: 50\n  policy_kwargs: "dict(activation_fn=nn.Tanh)"\n'
+    )
+    logs = str(tmp_path / "logs")
+    assert main(["tune", "--algo", "sacd", "--env", "CartPole-v1", "--conf-file", str(conf), "--n-trials", "1",
+                 "-f", logs, *TINY]) == 0  # fmt: skip
+    out = str(tmp_path / "t.yml")
+    assert main(["export", "--algo", "sacd", "--env", "CartPole-v1", "-f", logs, "-o", out]) == 0
+    assert "activation_fn=nn.Tanh" in (tmp_path / "t.yml").read_text()
+    policy_kwargs = load_hyperparams("sacd", "CartPole-v1", conf_file=out)["policy_kwargs"]
+    assert policy_kwargs["activation_fn"] is th.nn.Tanh and policy_kwargs["net_arch"] in (
+        [64, 64],
+        [256, 256],
+        [400, 300],
+    )

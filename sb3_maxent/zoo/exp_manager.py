@@ -26,6 +26,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_maxent.common.checks import VecCheckFinite
 from sb3_maxent.zoo.hyperparams import CONFIG_DIR, check_keys, convert_hyperparams, is_data, read_entry, to_plain
 from sb3_maxent.zoo.registry import algo_class, register
+from sb3_maxent.zoo.samplers import with_base_policy_kwargs
 
 
 class NonFiniteObjectiveError(RuntimeError):
@@ -63,6 +64,7 @@ class MaxEntExperimentManager(ExperimentManager):
         raw.setdefault("policy", "MlpPolicy")  # as sb3-maxent train does
         check_keys(algo_class(self.algo), raw)
         saved = OrderedDict((key, raw[key]) for key in sorted(raw))
+        self.saved_hyperparams = dict(saved)  # the entry as data: what a study records to export from
         if self.verbose > 0:
             print(f"Hyperparameters from {self.config} (tuned ones are overridden): {dict(saved)}")
         return convert_hyperparams(raw), saved
@@ -106,16 +108,12 @@ class MaxEntExperimentManager(ExperimentManager):
     def objective(self, trial: optuna.Trial) -> float:
         from rl_zoo3 import hyperparams_opt
 
-        # a sampled policy_kwargs (net_arch) is merged into the entry's (log_std_init, use_expln, ...)
-        # instead of replacing it; sb3_maxent.zoo.tuning.trial_entry exports the same merge
+        # a sampled policy_kwargs (net_arch) is merged into the entry's instead of replacing it
         sampler = hyperparams_opt.HYPERPARAMS_SAMPLER[self.algo]
-        base_policy_kwargs = dict(self._hyperparams.get("policy_kwargs") or {})
+        base_policy_kwargs = self._hyperparams.get("policy_kwargs")
 
         def merged_sampler(*args: Any) -> dict[str, Any]:
-            sampled = sampler(*args)
-            if "policy_kwargs" in sampled:
-                sampled["policy_kwargs"] = {**base_policy_kwargs, **sampled["policy_kwargs"]}
-            return sampled
+            return with_base_policy_kwargs(base_policy_kwargs, sampler(*args))
 
         hyperparams_opt.HYPERPARAMS_SAMPLER[self.algo] = merged_sampler
         try:

@@ -9,6 +9,7 @@ works too.
 from __future__ import annotations
 
 import ast
+import functools
 import re
 import sys
 from pathlib import Path
@@ -59,6 +60,7 @@ ACTIVATIONS = ("ReLU", "Tanh", "ELU", "LeakyReLU", "SiLU", "GELU", "Sigmoid", "S
 OPTIMIZERS = ("Adam", "AdamW", "RMSprop", "SGD")
 
 
+@functools.cache
 def _allowed_names() -> dict[str, Any]:
     import torch as th
 
@@ -117,6 +119,24 @@ def is_data(value: Any) -> bool:
     if isinstance(value, dict):
         return all(isinstance(k, str) and is_data(v) for k, v in value.items())
     return value is None or isinstance(value, (str, int, float, bool))
+
+
+def literal_text(value: Any) -> str:
+    """The inverse of :func:`parse_literal`: ``{"activation_fn": nn.ReLU}`` -> ``"dict(activation_fn=nn.ReLU)"``.
+
+    For entries that hold allow-listed names and must be written back to YAML (exports)."""
+    names = {obj: name for name, obj in _allowed_names().items() if name.startswith(("nn.", "th.optim."))}
+    if isinstance(value, dict):
+        return "dict(" + ", ".join(f"{key}={literal_text(item)}" for key, item in value.items()) + ")"
+    if isinstance(value, list):
+        return "[" + ", ".join(literal_text(item) for item in value) + "]"
+    if isinstance(value, tuple):
+        return "(" + "".join(f"{literal_text(item)}, " for item in value).rstrip(" ") + ")"
+    if isinstance(value, type) and value in names:
+        return names[value]
+    if is_data(value):
+        return repr(value)
+    raise ConfigError(f"{value!r} cannot be written to a config: it is neither data nor an allow-listed name")
 
 
 def parse_literal(text: str) -> Any:

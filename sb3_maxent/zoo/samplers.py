@@ -23,6 +23,15 @@ from sb3_maxent.zoo.hyperparams import convert_hyperparams
 NET_ARCHS = {"small": [64, 64], "medium": [256, 256], "big": [400, 300]}
 
 
+def with_base_policy_kwargs(base_policy_kwargs: Any, sampled: dict[str, Any]) -> dict[str, Any]:
+    """``sampled`` with its ``policy_kwargs`` (a net_arch) merged into the entry's (log_std_init, use_expln, ...)
+    instead of replacing them: what a trial trains (``MaxEntExperimentManager.objective``) and what an
+    export writes (``sb3_maxent.zoo.tuning.trial_entry``)."""
+    if isinstance(base_policy_kwargs, dict) and "policy_kwargs" in sampled:
+        return {**sampled, "policy_kwargs": {**base_policy_kwargs, **sampled["policy_kwargs"]}}
+    return sampled
+
+
 def _suggest_common(trial: optuna.Trial, batch_pows: tuple[int, int] = (5, 9)) -> None:
     trial.suggest_float("one_minus_gamma", 1e-4, 0.03, log=True)
     trial.suggest_float("learning_rate", 1e-5, 2e-3, log=True)

@@ -161,11 +161,9 @@ def _sampler(manager: Any, options: dict[str, Any]) -> optuna.samplers.BaseSampl
     return sampler
 
 
-def create_study(options: dict[str, Any], url: str) -> optuna.Study:
-    """Create (or load, when it exists) the study, recording the tuned config entry and the command."""
-    from sb3_maxent.zoo.hyperparams import CONFIG_DIR, read_entry
-
-    manager = _options_manager(options, url, worker=0)
+def create_study(options: dict[str, Any], url: str, manager: Any) -> optuna.Study:
+    """Create (or load, when it exists) the study, recording the tuned config entry (``manager``'s) and the
+    command."""
     storage = make_storage(url, options.get("heartbeat_interval", 60), options.get("grace_period", 120))
     study = _retrying(
         lambda: optuna.create_study(
@@ -178,10 +176,7 @@ def create_study(options: dict[str, Any], url: str) -> optuna.Study:
         )
     )
     if "base_hyperparams" not in study.user_attrs:
-        config = options.get("conf_file") or CONFIG_DIR / f"{options['algo']}.yml"
-        base = read_entry(config, options["env"], is_atari=manager._is_atari)
-        base.update(options.get("hyperparams") or {})
-        base["n_timesteps"] = int(manager.n_timesteps)
+        base = {**manager.saved_hyperparams, "n_timesteps": int(manager.n_timesteps)}
         study.set_user_attr("base_hyperparams", json.dumps(base))
         study.set_user_attr("algo", options["algo"])
         study.set_user_attr("env_id", options["env"])
@@ -189,13 +184,16 @@ def create_study(options: dict[str, Any], url: str) -> optuna.Study:
     return study
 
 
-def run_worker(options: dict[str, Any], worker: int = 0) -> int:
-    """One worker: ``n_trials`` trials (fewer if the study's budget is reached). Returns trials run."""
+def run_worker(options: dict[str, Any], worker: int = 0, manager: Any = None) -> int:
+    """One worker: ``n_trials`` trials (fewer if the study's budget is reached). Returns trials run.
+
+    :param manager: the worker's experiment manager, when the caller has already built it
+    """
     import torch as th
 
     th.set_num_threads(max(1, int(options.get("num_threads", 1))))
     url = storage_url(options.get("storage"), options["log_folder"], options["algo"])
-    manager = _options_manager(options, url, worker)
+    manager = manager or _options_manager(options, url, worker)
     storage = make_storage(url, options.get("heartbeat_interval", 60), options.get("grace_period", 120))
     study = optuna.load_study(
         study_name=options["study_name"],
@@ -249,10 +247,11 @@ def tune(options: dict[str, Any]) -> optuna.Study:
     url = storage_url(options.get("storage"), options["log_folder"], options["algo"])
     options = {**options, "study_name": options.get("study_name") or f"{options['algo']}-{options['env']}"}
     print(f"Study {options['study_name']!r} on {redact(url)}")
-    study = create_study(options, url)
+    manager = _options_manager(options, url, worker=0)
+    study = create_study(options, url, manager)
     n_jobs = int(options.get("n_jobs", 1))
     if n_jobs <= 1:
-        run_worker(options, 0)
+        run_worker(options, 0, manager)
     else:
         context = multiprocessing.get_context("spawn")
         workers = [context.Process(target=run_worker, args=(options, i)) for i in range(n_jobs)]
@@ -284,18 +283,17 @@ def summary(study: optuna.Study) -> str:
 
 def trial_entry(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> dict[str, Any]:
     """The zoo_configs entry a trial trained: the study's base entry updated with the converted parameters."""
-    from sb3_maxent.zoo.hyperparams import to_plain
-    from sb3_maxent.zoo.samplers import CONVERTERS
+    from sb3_maxent.zoo.hyperparams import is_data, literal_text, parse_literal, to_plain
+    from sb3_maxent.zoo.samplers import CONVERTERS, with_base_policy_kwargs
 
     base = json.loads(study.user_attrs.get("base_hyperparams", "{}"))
-    tuned = CONVERTERS[study.user_attrs["algo"]](trial.params)
-    if isinstance(base.get("policy_kwargs"), str):
-        from sb3_maxent.zoo.hyperparams import parse_literal
-
-        base["policy_kwargs"] = parse_literal(base["policy_kwargs"])
-    if isinstance(base.get("policy_kwargs"), dict) and "policy_kwargs" in tuned:  # merged, as in the trials
-        tuned["policy_kwargs"] = {**base["policy_kwargs"], **tuned["policy_kwargs"]}
-    return to_plain({**base, **tuned})
+    base_policy_kwargs = base.get("policy_kwargs")
+    if isinstance(base_policy_kwargs, str):
+        base_policy_kwargs = parse_literal(base_policy_kwargs)
+    entry = {**base, **with_base_policy_kwargs(base_policy_kwargs, CONVERTERS[study.user_attrs["algo"]](trial.params))}
+    if not is_data(entry.get("policy_kwargs")):  # it holds names such as nn.ReLU: written back as text
+        entry["policy_kwargs"] = literal_text(entry["policy_kwargs"])
+    return to_plain(entry)
 
 
 def export(study: optuna.Study, top: int = 1) -> list[str]:
