@@ -216,6 +216,8 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
     def _best_members(self, observation: Any) -> np.ndarray:
         """Per state, the member whose deterministic action has the highest :meth:`_ensemble_score`."""
         self.policy.set_training_mode(False)
+        for actor in self.actors[1:]:  # the policy's set_training_mode reaches member 0 only
+            actor.set_training_mode(False)
         obs_tensor, _ = self.policy.obs_to_tensor(observation)
         with th.no_grad():
             scores = th.stack([self._ensemble_score(obs_tensor, actor(obs_tensor, True)) for actor in self.actors])

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import base64
 import binascii
+import functools
 import io
 import json
 import math
@@ -113,6 +114,7 @@ def clear_safe_globals() -> None:
     _user_safe_globals.clear()
 
 
+@functools.cache
 def _safe_bases() -> tuple[type, ...]:
     """Data types whose trusted subclasses may appear in a file (imported lazily: SB3 imports are heavy)."""
     from gymnasium.spaces import Space
