@@ -59,3 +59,20 @@ def test_package_writes_the_hub_layout(tmp_path):
     card = (out / "README.md").read_text()
     assert card.startswith("---\nlibrary_name: stable-baselines3") and "mean_reward" in card
     assert json.loads((out / "results.json").read_text())["n_eval_episodes"] == 10
+
+
+def test_build_writes_an_agent_that_meets_its_own_index(tmp_path, monkeypatch):
+    from sb3_maxent.pretrained.build import build
+
+    monkeypatch.setattr(pretrained, "AGENTS_DIR", tmp_path / "agents")
+    monkeypatch.setattr(pretrained, "INDEX_FILE", tmp_path / "index.json")
+    info = build("sacd", "CartPole-v1", 0, ["n_timesteps:200", "learning_starts:50"], eval_episodes=2, eval_seed=7)
+    assert pretrained.available() == [("sacd", "CartPole-v1")]
+    assert pretrained.index()["sacd/CartPole-v1"] == info and info["n_timesteps"] == 200
+    folder = pretrained.agent_folder("sacd", "CartPole-v1")
+    assert info["sha256"] == pretrained.sha256(folder / info["model"])
+    assert {"README.md", "command.txt", "config.yml", "results.json", "versions.json"} <= {
+        p.name for p in folder.iterdir()
+    }
+    mean, _ = pretrained.evaluate("sacd", "CartPole-v1")
+    assert abs(mean - info["expected_return"]) <= info["tolerance"]

@@ -72,6 +72,11 @@ def load(algo: str, env_id: str, env: Any = None, device: str = "auto", **kwargs
 
 def load_env(algo: str, env_id: str, seed: int | None = None, render_mode: str | None = None) -> Any:
     """A 1-env ``VecEnv`` for the agent: the env id, with the agent's VecNormalize statistics (frozen) if any."""
+    return env_for(agent_folder(algo, env_id), env_id, seed, render_mode)
+
+
+def env_for(folder: Path, env_id: str, seed: int | None = None, render_mode: str | None = None) -> Any:
+    """:func:`load_env` for an agent folder (also before the agent is in the index)."""
     from stable_baselines3.common.env_util import make_vec_env
 
     from sb3_maxent.common.serialization import load_vec_normalize
@@ -79,20 +84,24 @@ def load_env(algo: str, env_id: str, seed: int | None = None, render_mode: str |
     if "Bullet" in env_id:
         import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
     env = make_vec_env(env_id, n_envs=1, seed=seed, env_kwargs={"render_mode": render_mode} if render_mode else None)
-    statistics = agent_folder(algo, env_id) / "vecnormalize.pkl"
+    statistics = folder / "vecnormalize.pkl"
     if statistics.is_file():
         env = load_vec_normalize(statistics, env)
         env.training, env.norm_reward = False, False
     return env
 
 
-def evaluate(algo: str, env_id: str, n_episodes: int | None = None, seed: int | None = None) -> tuple[float, float]:
-    """Mean and std of the deterministic return over ``n_episodes`` (default: the index's), as the index was made."""
+def mean_return(model: Any, env: Any, n_episodes: int) -> tuple[float, float]:
+    """Mean and std of the deterministic return over ``n_episodes``; closes ``env``."""
     from stable_baselines3.common.evaluation import evaluate_policy
 
-    info = entry(algo, env_id)
-    env = load_env(algo, env_id, seed=info["eval_seed"] if seed is None else seed)
-    model = load(algo, env_id, env=env)
-    mean, std = evaluate_policy(model, env, n_eval_episodes=n_episodes or info["eval_episodes"], deterministic=True)
+    mean, std = evaluate_policy(model, env, n_eval_episodes=n_episodes, deterministic=True)
     env.close()
     return float(mean), float(std)
+
+
+def evaluate(algo: str, env_id: str, n_episodes: int | None = None, seed: int | None = None) -> tuple[float, float]:
+    """Mean and std of the deterministic return over ``n_episodes`` (default: the index's), as the index was made."""
+    info = entry(algo, env_id)
+    env = load_env(algo, env_id, seed=info["eval_seed"] if seed is None else seed)
+    return mean_return(load(algo, env_id, env=env), env, n_episodes or info["eval_episodes"])

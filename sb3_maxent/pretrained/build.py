@@ -92,7 +92,8 @@ def build(
 ) -> dict[str, Any]:
     from sb3_maxent.cli import main
     from sb3_maxent.zoo.agents import find_run
-    from sb3_maxent.zoo.registry import ALGO_CLASSES
+    from sb3_maxent.zoo.hyperparams import read_entry
+    from sb3_maxent.zoo.registry import ALGO_CLASSES, algo_class
 
     command = ["train", "--algo", algo, "--env", env_id, "--seed", str(seed), "--eval-freq", "-1"]
     command += ["--eval-episodes", "0"] + (["--hyperparams", *overrides] if overrides else [])
@@ -123,12 +124,9 @@ def build(
         "eval_seed": eval_seed,
         "versions": _versions(),
     }
-    agents = pretrained.index()
-    agents[f"{algo}/{env_id}"] = {**info, "expected_return": 0.0, "return_std": 0.0, "tolerance": 0.0}
-    pretrained.INDEX_FILE.write_text(json.dumps(agents, indent=2, sort_keys=True) + "\n")
-    mean, std = pretrained.evaluate(algo, env_id)
-    from sb3_maxent.zoo.hyperparams import read_entry
-
+    # the protocol of pretrained.evaluate, on the files (the agent is not in the index yet)
+    env = pretrained.env_for(folder, env_id, seed=eval_seed)
+    mean, std = pretrained.mean_return(algo_class(algo).load(folder / model_name, env=env), env, eval_episodes)
     hyperparams = read_entry(folder / "config.yml", env_id) if (folder / "config.yml").is_file() else {}
     info.update(
         expected_return=round(mean, 2),
@@ -136,6 +134,7 @@ def build(
         tolerance=tolerance_for(mean, std),
         n_timesteps=int(dict(hyperparams).get("n_timesteps", 0)),
     )
+    agents = pretrained.index()
     agents[f"{algo}/{env_id}"] = info
     pretrained.INDEX_FILE.write_text(json.dumps(agents, indent=2, sort_keys=True) + "\n")
     (folder / "command.txt").write_text(info["command"] + "\n")
