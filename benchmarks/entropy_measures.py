@@ -22,6 +22,7 @@ from stable_baselines3 import SAC
 
 from benchmarks.common import RunResult, read_csvs, report, run_once, summary_table, write_csv
 from sb3_maxent import SACD, MaxEntSAC
+from sb3_maxent.envs import register_env_package
 from sb3_maxent.zoo.hyperparams import load_hyperparams
 
 BUDGETS = {
@@ -57,8 +58,7 @@ def main() -> None:
 
     results: list[RunResult] = []
     for env_id in args.envs:
-        if "Bullet" in env_id:
-            import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
+        register_env_package(env_id)
         discrete = env_id in DISCRETE
         algo, algo_class = ("sacd", SACD) if discrete else ("maxent_sac", MaxEntSAC)
         for seed in args.seeds:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from benchmarks.common import RunResult, report, run_once, summary_table, write_csv
 from sb3_maxent.cli import _key_values
+from sb3_maxent.envs import register_env_package
 from sb3_maxent.zoo.hyperparams import convert_hyperparams, load_hyperparams
 from sb3_maxent.zoo.registry import algo_class
 
@@ -30,8 +31,7 @@ def main() -> None:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--out", type=Path, default=Path("docs/results/tuning"))
     args = parser.parse_args()
-    if "Bullet" in args.env:
-        import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
+    register_env_package(args.env)
 
     before = convert_hyperparams({**load_hyperparams(args.algo, args.env), **_key_values(args.hyperparams)})
     after = load_hyperparams(args.algo, args.env, conf_file=args.tuned)

@@ -125,8 +125,9 @@ def _set_threads(num_threads: int) -> None:
 def _check_env(env_id: str) -> None:
     import gymnasium as gym
 
-    if "Bullet" in env_id:
-        import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
+    from sb3_maxent.envs import register_env_package
+
+    register_env_package(env_id)
     try:
         gym.spec(env_id)
     except gym.error.Error:

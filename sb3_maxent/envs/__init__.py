@@ -9,4 +9,12 @@ GRIDWORLD_ID = "sb3_maxent/GridWorld-v0"
 if GRIDWORLD_ID not in gym.registry:
     gym.register(id=GRIDWORLD_ID, entry_point=GridWorldEnv, max_episode_steps=100)
 
-__all__ = ["GRIDWORLD_ID", "MOVES", "MOVE_NAMES", "GridWorldEnv"]
+
+def register_env_package(env_id: str) -> None:
+    """Import the package that registers ``env_id`` when it is not one of Gymnasium's own (PyBullet's
+    ``*BulletEnv-v0`` come from ``pybullet_envs_gymnasium``, imported only when asked for: it is slow)."""
+    if "Bullet" in env_id:
+        import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
+
+
+__all__ = ["GRIDWORLD_ID", "MOVES", "MOVE_NAMES", "GridWorldEnv", "register_env_package"]

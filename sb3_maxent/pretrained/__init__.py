@@ -80,9 +80,9 @@ def env_for(folder: Path, env_id: str, seed: int | None = None, render_mode: str
     from stable_baselines3.common.env_util import make_vec_env
 
     from sb3_maxent.common.serialization import load_vec_normalize
+    from sb3_maxent.envs import register_env_package
 
-    if "Bullet" in env_id:
-        import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
+    register_env_package(env_id)
     env = make_vec_env(env_id, n_envs=1, seed=seed, env_kwargs={"render_mode": render_mode} if render_mode else None)
     statistics = folder / "vecnormalize.pkl"
     if statistics.is_file():

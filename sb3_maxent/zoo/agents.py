@@ -52,13 +52,13 @@ def load_agent(
     from stable_baselines3.common.env_util import make_vec_env
 
     from sb3_maxent.common.serialization import load_vec_normalize
+    from sb3_maxent.envs import register_env_package
     from sb3_maxent.zoo.registry import algo_class
 
     model_path = run / ("best_model.zip" if load_best else f"{env_id}.zip")
     if not model_path.is_file():
         raise AgentNotFoundError(f"no model file {model_path}" + ("" if load_best else " (try --load-best)"))
-    if "Bullet" in env_id:
-        import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
+    register_env_package(env_id)
     env = make_vec_env(env_id, n_envs=1, seed=seed, env_kwargs={"render_mode": render_mode} if render_mode else None)
     # rl_zoo3 saves them in <run>/<env>/, older runs of this package in <run>/
     statistics = next((p for p in (run / env_id / "vecnormalize.pkl", run / "vecnormalize.pkl") if p.is_file()), None)
