@@ -14,20 +14,35 @@ from sb3_maxent import MaxEntSAC
 SMALL = dict(buffer_size=500, learning_starts=100, batch_size=32, policy_kwargs=dict(net_arch=[32]))
 
 
+FAST_PATHS = {
+    "plain": dict(batched_critics=False, fused_optimizer=False),
+    "fused_adam": dict(batched_critics=False),
+    "batched_critics": dict(fused_optimizer=False),
+    "defaults": {},
+}
+
+
+@pytest.mark.parametrize("fast_paths", sorted(FAST_PATHS))
 @pytest.mark.parametrize("ent_coef", ["auto", 0.1])
 @pytest.mark.parametrize("n_envs", [1, 2])
-def test_same_updates_as_sb3_sac(ent_coef, n_envs):
-    """Same seed, same hyperparameters: after 300 gradient steps every parameter agrees to float tolerance."""
+def test_same_updates_as_sb3_sac(ent_coef, n_envs, fast_paths):
+    """Same seed, same hyperparameters: after 300 gradient steps every parameter agrees to float tolerance, with
+    and without the speed paths (batched critics, fused Adam; the frozen critics of the actor loss, the foreach
+    target update and the direct collection sampling are always on): the same maths and the same random draws."""
+    policy_kwargs = dict(SMALL["policy_kwargs"], **FAST_PATHS[fast_paths])
 
-    def train(algo):
+    def train(algo, **kwargs):
         env = make_vec_env("Pendulum-v1", n_envs=n_envs, seed=3)
-        model = algo("MlpPolicy", env, ent_coef=ent_coef, seed=3, **SMALL)
+        model = algo("MlpPolicy", env, ent_coef=ent_coef, seed=3, **dict(SMALL, **kwargs))
         model.learn(400)
         return model
 
-    sb3, ours = train(SAC), train(MaxEntSAC)
+    sb3, ours = train(SAC), train(MaxEntSAC, policy_kwargs=policy_kwargs)
     assert ours._n_updates == sb3._n_updates > 0
-    for key, value in sb3.policy.state_dict().items():
+    # SB3's parameters in our layout: the batched critic loads SB3's state dict (qf<i>.<j>.weight keys)
+    expected = MaxEntSAC("MlpPolicy", "Pendulum-v1", **dict(SMALL, policy_kwargs=policy_kwargs)).policy
+    expected.load_state_dict(sb3.policy.state_dict())
+    for key, value in expected.state_dict().items():
         assert th.allclose(value, ours.policy.state_dict()[key], atol=1e-5), key
     if ent_coef == "auto":
         assert ours.temperature.log_ent_coef.item() == pytest.approx(sb3.log_ent_coef.item(), abs=1e-5)

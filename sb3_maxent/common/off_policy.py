@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import io
 import pathlib
 from collections import defaultdict
+from collections.abc import Iterator
 from typing import Any, TypeVar
 
 import numpy as np
@@ -17,11 +19,12 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
 from stable_baselines3.common.save_util import recursive_getattr
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, ReplayBufferSamples
-from stable_baselines3.common.utils import get_device, get_parameters_by_name, polyak_update
+from stable_baselines3.common.utils import get_device, get_parameters_by_name
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 
 from sb3_maxent.common.buffers import PrioritizedReplayBufferSamples, ProgressAwareReplayBuffer
 from sb3_maxent.common.entropies import EntropyMeasure, make_entropy_measure
+from sb3_maxent.common.fast import policy_optimizer_kwargs, polyak_update_foreach
 from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
 from sb3_maxent.common.serialization import ModelArchive, ModelLoadError, check_finite_tensors, load_pickle
 from sb3_maxent.common.temperature import Temperature, check_ent_coef
@@ -30,6 +33,22 @@ SelfMaxEntAlgorithm = TypeVar("SelfMaxEntAlgorithm", bound="MaxEntOffPolicyAlgor
 
 #: Rules of ``predict`` for an ensemble outside data collection.
 ENSEMBLE_PREDICT_RULES = ("value", "first")
+#: Accepted ``matmul_precision`` values: None leaves torch's global setting alone.
+MATMUL_PRECISIONS = (None, "highest", "high", "medium")
+
+
+@contextlib.contextmanager
+def float32_matmul_precision(precision: str | None) -> Iterator[None]:
+    """``torch.set_float32_matmul_precision(precision)`` within the block, the previous setting after it."""
+    if precision is None:
+        yield
+        return
+    previous = th.get_float32_matmul_precision()
+    th.set_float32_matmul_precision(precision)
+    try:
+        yield
+    finally:
+        th.set_float32_matmul_precision(previous)
 
 
 class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
@@ -62,6 +81,10 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
     :param ensemble_predict: how :meth:`predict` acts outside data collection with an ensemble:
         ``"value"`` (the member whose deterministic action the critics value most, per state, acts) or
         ``"first"`` (member 0 acts)
+    :param matmul_precision: ``None`` (default: leave torch's setting) or a value of
+        ``torch.set_float32_matmul_precision`` (``"highest"``, ``"high"``, ``"medium"``) used during the
+        gradient steps only. ``"medium"`` lets float32 matrix products run in bfloat16 where the hardware has
+        it (AMX CPUs, recent GPUs): faster, less precise; opt in (docs/guide/performance.md)
     :param kwargs: everything else goes to SB3's ``OffPolicyAlgorithm``
     """
 
@@ -81,9 +104,14 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         order: float = 2.0,
         n_policies: int = 1,
         ensemble_predict: str = "value",
+        matmul_precision: str | None = None,
         **kwargs: Any,
     ):
         check_ent_coef(ent_coef)
+        if matmul_precision not in MATMUL_PRECISIONS:
+            raise ValueError(
+                f"matmul_precision={matmul_precision!r}: use None (torch's setting) or one of {MATMUL_PRECISIONS[1:]}"
+            )
         if int(n_policies) != n_policies or n_policies < 1:
             raise ValueError(f"n_policies must be a positive integer (1: no ensemble), got {n_policies!r}")
         if ensemble_predict not in ENSEMBLE_PREDICT_RULES:
@@ -113,6 +141,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         self.target_update_interval = int(target_update_interval)
         self.entropy, self.entropic_index, self.order = entropy, entropic_index, order
         self.n_policies, self.ensemble_predict = int(n_policies), ensemble_predict
+        self.matmul_precision = matmul_precision
         self._episode_members: np.ndarray | None = None
         self._collecting = False
 
@@ -159,7 +188,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         for _ in range(self.n_policies - 1):
             actor = self.policy.make_actor()
             actor.optimizer = self.policy.optimizer_class(  # type: ignore[call-arg]
-                actor.parameters(), lr=self.lr_schedule(1), **self.policy.optimizer_kwargs
+                actor.parameters(), lr=self.lr_schedule(1), **policy_optimizer_kwargs(self.policy)
             )
             extra.append(actor)
         self.policy.extra_actors = th.nn.ModuleList(extra)
@@ -297,9 +326,9 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         ``target_update_interval=N`` gives hard updates every N gradient steps.
         """
         if self._n_updates % self.target_update_interval == 0:
-            polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+            polyak_update_foreach(self.critic.parameters(), self.critic_target.parameters(), self.tau)
             # Running statistics (batch norm) are copied, not averaged (SB3 issue #996).
-            polyak_update(self._batch_norm_stats, self._batch_norm_stats_target, 1.0)
+            polyak_update_foreach(self._batch_norm_stats, self._batch_norm_stats_target, 1.0)
 
     def _gradient_step(
         self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float
@@ -315,6 +344,10 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         """``gradient_steps`` updates: the algorithm's :meth:`_gradient_step`, then alpha, then the targets."""
+        with float32_matmul_precision(self.matmul_precision):
+            self._train(gradient_steps, batch_size)
+
+    def _train(self, gradient_steps: int, batch_size: int) -> None:
         self.policy.set_training_mode(True)
         for actor in self.actors[1:]:
             actor.set_training_mode(True)

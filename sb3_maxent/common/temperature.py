@@ -79,7 +79,10 @@ class Temperature:
         if init_value is not None:
             self.schedule = None
             self.log_ent_coef = th.full((1,), math.log(init_value), device=self.device).requires_grad_(True)
-            self.optimizer = th.optim.Adam([self.log_ent_coef], lr=learning_rate)
+            try:  # the fused kernel: one operation per step instead of about ten on a one-element tensor
+                self.optimizer = th.optim.Adam([self.log_ent_coef], lr=learning_rate, fused=True)
+            except RuntimeError:  # a device without fused Adam
+                self.optimizer = th.optim.Adam([self.log_ent_coef], lr=learning_rate)
         else:
             try:
                 self.schedule = parse_annealed(ent_coef, "ent_coef")

@@ -12,12 +12,14 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
 from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, ReplayBufferSamples, Schedule
-from stable_baselines3.sac.policies import Actor, CnnPolicy, MlpPolicy, MultiInputPolicy, SACPolicy
+from stable_baselines3.sac.policies import Actor, SACPolicy
 
 from sb3_maxent.common.entropies import EntropyMeasure, gaussian_entropy, make_entropy_measure
 from sb3_maxent.common.exploration import oac_shifted_mean, q_upper_bound
+from sb3_maxent.common.fast import BatchedContinuousCritic, frozen_parameters
 from sb3_maxent.common.losses import actor_loss, critic_loss, soft_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
+from sb3_maxent.maxent_sac.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 
 def check_bounded_box_action_space(action_space: spaces.Space, algo: str) -> None:
@@ -94,6 +96,9 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         (Chen & Peng 2019; see docs/guide/entropies.md, "Ensembles of policies")
     :param ensemble_predict: ``predict`` rule of an ensemble: ``"value"`` (the critics choose the member per
         state) or ``"first"`` (member 0)
+    :param matmul_precision: ``None`` (torch's setting) or ``"highest"``/``"high"``/``"medium"`` for the
+        gradient steps; ``"medium"`` runs float32 matrix products in bfloat16 where the hardware has it (faster,
+        less precise, opt-in: docs/guide/performance.md)
     :param stats_window_size: window size for the rollout logging, in episodes
     :param tensorboard_log: the log location for TensorBoard (if None, no logging)
     :param policy_kwargs: additional arguments for the policy on creation
@@ -145,6 +150,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         n_entropy_samples: int = 1,
         n_policies: int = 1,
         ensemble_predict: str = "value",
+        matmul_precision: str | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -177,6 +183,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
             order=order,
             n_policies=n_policies,
             ensemble_predict=ensemble_predict,
+            matmul_precision=matmul_precision,
             policy_kwargs=policy_kwargs,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
@@ -226,7 +233,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         with th.no_grad():
             mean, log_std, _ = self.actor.get_action_dist_params(observations)
         pre_tanh_mean = mean.detach().requires_grad_(True)
-        q_values = self._q_values(self.critic, observations, th.tanh(pre_tanh_mean))
+        q_values = self._q_values(self.critic, observations, th.tanh(pre_tanh_mean), frozen=True)
         bound = q_upper_bound(q_values, self.oac_beta_ub)
         (grad,) = th.autograd.grad(bound.sum(), pre_tanh_mean)  # no parameter receives a gradient
         std = log_std.exp()
@@ -236,18 +243,49 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
     def _sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Collection actions: OAC's exploration policy after the warm-up when ``exploration="oac"``."""
-        if self.exploration != "oac" or self.num_timesteps < learning_starts:
+        """Collection actions after the warm-up: OAC's exploration policy when ``exploration="oac"``, else a
+        sample of the policy drawn directly from the actor (:meth:`_policy_sample`) where SB3's ``predict``
+        would only add bookkeeping (one actor, array observations, no gSDE)."""
+        if self.num_timesteps < learning_starts:
             return super()._sample_action(learning_starts, action_noise, n_envs)
-        observations, _ = self.policy.obs_to_tensor(self._last_obs)
-        scaled_action = self._oac_actions(observations).cpu().numpy()  # tanh output: already in [-1, 1]
+        if self.exploration == "oac":
+            observations, _ = self.policy.obs_to_tensor(self._last_obs)
+            scaled_action = self._oac_actions(observations).cpu().numpy()  # tanh output: already in [-1, 1]
+        elif self.use_sde or self.n_policies > 1 or not isinstance(self._last_obs, np.ndarray):
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+        else:
+            scaled_action = self._policy_sample(self._last_obs)
         if action_noise is not None:
             scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
         return self.policy.unscale_action(scaled_action), scaled_action
 
-    def _q_values(self, critic: ContinuousCritic, observations: th.Tensor, actions: th.Tensor) -> th.Tensor:
-        """All critics at (s, a), shape (B, n_critics)."""
-        return th.cat(critic(observations, actions), dim=1)
+    def _policy_sample(self, observation: np.ndarray) -> np.ndarray:
+        """``tanh(mu + sigma * eps)``, ``eps ~ N(0, I)``: a sample of the squashed Gaussian policy, in [-1, 1].
+
+        The distribution SB3's ``predict(deterministic=False)`` samples, without building a
+        ``torch.distributions`` object, re-checking the observation and converting the action twice per step.
+        """
+        self.policy.set_training_mode(False)
+        observations = th.as_tensor(observation, device=self.device)
+        with th.no_grad():
+            mean, log_std, _ = self.actor.get_action_dist_params(observations)
+            actions = th.tanh(mean + log_std.exp() * th.randn_like(mean))
+        return actions.cpu().numpy()
+
+    def _q_values(
+        self, critic: ContinuousCritic, observations: PyTorchObs, actions: th.Tensor, frozen: bool = False
+    ) -> th.Tensor:
+        """All critics at (s, a), shape (B, n_critics).
+
+        :param frozen: record no graph to the critics' parameters, only to ``actions`` (for the actor loss:
+            SB3 computes the critics' weight gradients there too and then discards them)
+        """
+        if isinstance(critic, BatchedContinuousCritic):
+            return critic.q_values(observations, actions, frozen=frozen)
+        if not frozen:
+            return th.cat(critic(observations, actions), dim=1)
+        with frozen_parameters(critic):
+            return th.cat(critic(observations, actions), dim=1)
 
     def _repeat(self, observations: PyTorchObs, times: int | None = None) -> PyTorchObs:
         """The batch stacked ``times`` (default: ``n_entropy_samples``) times, copy j in rows ``j*B .. (j+1)*B``."""
@@ -302,11 +340,13 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         loss_critic.backward()
         self.critic.optimizer.step()
 
-        # Actors: against the updated critics; each member's loss reaches only its own parameters
+        # Actors: against the updated critics; each member's loss reaches only its own parameters (the critics
+        # are frozen: their weight gradients, which SB3 computes and discards, are not computed)
         q_values_pi = self._q_values(
             self.critic,
             self._repeat(replay_data.observations, n_samples),
             th.cat([actions for actions, _, _ in samples]),
+            frozen=True,
         ).reshape(len(self.actors), self.n_entropy_samples, batch_size, -1)  # (K, M, B, N)
         losses_actor = [actor_loss(q_values_pi[k], entropy, ent_coef) for k, (_, _, entropy) in enumerate(samples)]
         for actor in self.actors:

@@ -18,6 +18,8 @@ from stable_baselines3.common.torch_layers import (
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
+from sb3_maxent.common.fast import policy_optimizer_kwargs
+
 
 class DiscreteActor(BasePolicy):
     """Categorical policy ``pi(.|s) = softmax(logits(s))``.
@@ -157,6 +159,9 @@ class SACDPolicy(BasePolicy):
     :param optimizer_kwargs: optimizer keyword arguments, excluding the learning rate
     :param n_critics: number of critics
     :param share_features_extractor: share the features extractor between actor and critics
+    :param fused_optimizer: give Adam/AdamW ``fused=True`` (one kernel per step, the same update to float
+        rounding) unless ``optimizer_kwargs`` chooses an implementation; not stored in ``optimizer_kwargs``
+        (:func:`~sb3_maxent.common.fast.fused_optimizer_kwargs`)
     """
 
     actor: DiscreteActor
@@ -177,7 +182,9 @@ class SACDPolicy(BasePolicy):
         optimizer_kwargs: dict[str, Any] | None = None,
         n_critics: int = 2,
         share_features_extractor: bool = False,
+        fused_optimizer: bool = True,
     ):
+        self.fused_optimizer = bool(fused_optimizer)
         super().__init__(
             observation_space,
             action_space,
@@ -214,7 +221,7 @@ class SACDPolicy(BasePolicy):
         self.actor.optimizer = self.optimizer_class(
             self.actor.parameters(),
             lr=lr_schedule(1),  # type: ignore[call-arg]
-            **self.optimizer_kwargs,
+            **policy_optimizer_kwargs(self),
         )
         if self.share_features_extractor:
             self.critic = self.make_critic(features_extractor=self.actor.features_extractor)
@@ -229,7 +236,7 @@ class SACDPolicy(BasePolicy):
         self.critic.optimizer = self.optimizer_class(
             critic_parameters,
             lr=lr_schedule(1),  # type: ignore[call-arg]
-            **self.optimizer_kwargs,
+            **policy_optimizer_kwargs(self),
         )
 
     def make_actor(self, features_extractor: BaseFeaturesExtractor | None = None) -> DiscreteActor:
@@ -248,6 +255,7 @@ class SACDPolicy(BasePolicy):
                 activation_fn=self.activation_fn,
                 n_critics=self.n_critics,
                 share_features_extractor=self.share_features_extractor,
+                fused_optimizer=self.fused_optimizer,
                 lr_schedule=self._dummy_schedule,
                 optimizer_class=self.optimizer_class,
                 optimizer_kwargs=self.optimizer_kwargs,

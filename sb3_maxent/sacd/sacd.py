@@ -96,6 +96,9 @@ class SACD(MaxEntOffPolicyAlgorithm):
         (Chen & Peng 2019; see docs/guide/entropies.md, "Ensembles of policies")
     :param ensemble_predict: ``predict`` rule of an ensemble: ``"value"`` (the critics choose the member per
         state) or ``"first"`` (member 0)
+    :param matmul_precision: ``None`` (torch's setting) or ``"highest"``/``"high"``/``"medium"`` for the
+        gradient steps; ``"medium"`` runs float32 matrix products in bfloat16 where the hardware has it (faster,
+        less precise, opt-in: docs/guide/performance.md)
     :param stats_window_size: window size for the rollout logging, in episodes
     :param tensorboard_log: the log location for TensorBoard (if None, no logging)
     :param policy_kwargs: additional arguments for the policy on creation (``net_arch``, ``n_critics``, ...)
@@ -140,6 +143,7 @@ class SACD(MaxEntOffPolicyAlgorithm):
         order: float = 2.0,
         n_policies: int = 1,
         ensemble_predict: str = "value",
+        matmul_precision: str | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -172,6 +176,7 @@ class SACD(MaxEntOffPolicyAlgorithm):
             order=order,
             n_policies=n_policies,
             ensemble_predict=ensemble_predict,
+            matmul_precision=matmul_precision,
             policy_kwargs=policy_kwargs,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,

@@ -1,0 +1,181 @@
+"""Training throughput of MaxEntSAC against SB3's SAC at identical hyperparameters, and the learning check.
+
+Two modes, both running every variant in one process:
+
+``throughput``: for each env and each repeat, every variant in turn (alternating, so that a noisy neighbour
+slows them all alike) collects ``--warmup`` random steps, then runs ``--steps`` steps of SB3's loop (one
+gradient step per env step) that are timed. Then, on the same filled buffer, ``--updates`` gradient steps
+alone are timed. Prints env-steps/s and gradient-steps/s per run, their medians, and the ratio to SB3::
+
+    python -m benchmarks.speed throughput --envs HalfCheetahBulletEnv-v0 Pendulum-v1 --repeats 3
+
+``learning``: SB3 SAC and the MaxEntSAC variants trained at the same seeds, final deterministic return::
+
+    python -m benchmarks.speed learning --envs Pendulum-v1 --steps 20000 --seeds 0 1 2
+
+Variants: ``sb3_sac`` (SB3's SAC), ``maxent_sac`` (the defaults: batched critics, fused Adam, frozen critics in
+the actor loss, foreach target update, direct collection sampling), ``maxent_sac_plain`` (SB3's critic and
+for-loop Adam: what the other levers give alone), ``maxent_sac_bf16`` (the defaults plus the opt-in
+``matmul_precision="medium"``). Optionally ``sbx_sac`` when ``sbx`` is installed (``--sbx``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3 import SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.monitor import Monitor
+
+from benchmarks.common import RunResult, report, summary_table, write_csv
+from sb3_maxent import MaxEntSAC
+from sb3_maxent.envs import register_env_package
+
+#: Hyperparameters shared by every variant: SB3's SAC defaults (net [256, 256], batch 256, one gradient step
+#: per env step); Pendulum-v1 with rl-zoo3's learning rate 1e-3.
+HYPERPARAMS = {
+    "Pendulum-v1": {"learning_rate": 1e-3},
+}
+
+
+@dataclass(frozen=True)
+class Variant:
+    name: str
+    make: Callable[..., BaseAlgorithm]
+
+
+def _maxent(**options: object) -> Callable[..., BaseAlgorithm]:
+    def make(env_id: str, seed: int, **hyperparams: object) -> BaseAlgorithm:
+        policy_kwargs = dict(options.get("policy_kwargs") or {})
+        extra = {key: value for key, value in options.items() if key != "policy_kwargs"}
+        return MaxEntSAC("MlpPolicy", env_id, seed=seed, policy_kwargs=policy_kwargs, **extra, **hyperparams)
+
+    return make
+
+
+def _sb3(env_id: str, seed: int, **hyperparams: object) -> BaseAlgorithm:
+    return SAC("MlpPolicy", env_id, seed=seed, **hyperparams)
+
+
+def _sbx(env_id: str, seed: int, **hyperparams: object) -> BaseAlgorithm:
+    import sbx  # optional: pip install sbx-rl
+
+    return sbx.SAC("MlpPolicy", env_id, seed=seed, **hyperparams)
+
+
+VARIANTS = {
+    "sb3_sac": Variant("sb3_sac", _sb3),
+    "maxent_sac": Variant("maxent_sac", _maxent()),
+    "maxent_sac_plain": Variant(
+        "maxent_sac_plain", _maxent(policy_kwargs=dict(batched_critics=False, fused_optimizer=False))
+    ),
+    "maxent_sac_bf16": Variant("maxent_sac_bf16", _maxent(matmul_precision="medium")),
+    "sbx_sac": Variant("sbx_sac", _sbx),
+}
+
+
+def _timed_run(variant: Variant, env_id: str, seed: int, warmup: int, steps: int, updates: int) -> tuple[float, float]:
+    """env-steps/s over ``steps`` steps after ``warmup`` random ones, then gradient-steps/s of ``train`` alone."""
+    model = variant.make(env_id, seed, learning_starts=warmup, **HYPERPARAMS.get(env_id, {}))
+    model.learn(warmup + 1)  # random actions into the buffer, and one first gradient step (lazy allocations)
+    start = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    env_rate = steps / (time.perf_counter() - start)
+    start = time.perf_counter()
+    model.train(gradient_steps=updates, batch_size=model.batch_size)
+    update_rate = updates / (time.perf_counter() - start)
+    return env_rate, update_rate
+
+
+def throughput(args: argparse.Namespace) -> None:
+    names = [name for name in args.variants if name != "sbx_sac" or args.sbx]
+    for env_id in args.envs:
+        register_env_package(env_id)
+        rates: dict[str, list[tuple[float, float]]] = {name: [] for name in names}
+        for repeat in range(args.repeats):
+            for name in names:
+                env_rate, update_rate = _timed_run(
+                    VARIANTS[name], env_id, repeat, args.warmup, args.steps, args.updates
+                )
+                rates[name].append((env_rate, update_rate))
+                print(f"{env_id} {name} repeat={repeat}: {env_rate:.1f} env-steps/s, {update_rate:.1f} updates/s")
+        base_env = np.median([rate[0] for rate in rates["sb3_sac"]]) if "sb3_sac" in rates else None
+        base_update = np.median([rate[1] for rate in rates["sb3_sac"]]) if "sb3_sac" in rates else None
+        print(
+            f"\n{env_id}: {args.steps} timed steps after {args.warmup} random ones, {args.updates} timed updates, "
+            f"{args.repeats} repeats, torch threads {th.get_num_threads()}"
+        )
+        print("| variant | env-steps/s (runs) | median | × SB3 | updates/s (runs) | median | × SB3 |")
+        print("|---|---|---|---|---|---|---|")
+        for name, values in rates.items():
+            env_rates, update_rates = [v[0] for v in values], [v[1] for v in values]
+            env_median, update_median = float(np.median(env_rates)), float(np.median(update_rates))
+            env_ratio = f"{env_median / base_env:.2f}" if base_env else "-"
+            update_ratio = f"{update_median / base_update:.2f}" if base_update else "-"
+            print(
+                f"| {name} | {', '.join(f'{r:.0f}' for r in env_rates)} | {env_median:.0f} | {env_ratio} | "
+                f"{', '.join(f'{r:.0f}' for r in update_rates)} | {update_median:.0f} | {update_ratio} |"
+            )
+        print()
+
+
+def learning(args: argparse.Namespace) -> None:
+    results: list[RunResult] = []
+    names = [name for name in args.variants if name != "sbx_sac" or args.sbx]
+    for env_id in args.envs:
+        register_env_package(env_id)
+        for seed in args.seeds:
+            for name in names:
+                model = VARIANTS[name].make(env_id, seed, **HYPERPARAMS.get(env_id, {}))
+                start = time.perf_counter()
+                model.learn(args.steps)
+                seconds = time.perf_counter() - start
+                eval_env = Monitor(gym.make(env_id))
+                eval_env.reset(seed=10_000 + seed)
+                mean, std = evaluate_policy(model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True)
+                result = RunResult(
+                    name, env_id, seed, args.steps, float(mean), float(std), args.steps / seconds, seconds
+                )
+                results.append(result)
+                print(report(result), flush=True)
+    print()
+    print(summary_table(results))
+    if args.csv:
+        write_csv(results, args.csv)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("mode", choices=["throughput", "learning"])
+    parser.add_argument("--envs", nargs="+", default=["HalfCheetahBulletEnv-v0", "Pendulum-v1"])
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        default=["sb3_sac", "maxent_sac", "maxent_sac_plain", "maxent_sac_bf16"],
+        choices=sorted(VARIANTS),
+    )
+    parser.add_argument("--sbx", action="store_true", help="also run SBX's SAC (needs pip install sbx-rl)")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--warmup", type=int, default=1000, help="random steps before the timed ones")
+    parser.add_argument("--steps", type=int, default=1000, help="timed env steps (throughput)/training steps")
+    parser.add_argument("--updates", type=int, default=300, help="timed gradient steps alone (throughput)")
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--csv", help="write the learning results to this CSV file")
+    args = parser.parse_args(argv)
+    th.set_num_threads(args.threads)
+    if args.sbx and "sbx_sac" not in args.variants:
+        args.variants.append("sbx_sac")
+    throughput(args) if args.mode == "throughput" else learning(args)
+
+
+if __name__ == "__main__":
+    main()

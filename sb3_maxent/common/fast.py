@@ -1,0 +1,162 @@
+"""Faster forms of SB3's building blocks that compute the same numbers (docs/guide/performance.md).
+
+- :class:`BatchedContinuousCritic`: SB3's ``ContinuousCritic`` with its ``n_critics`` MLPs evaluated as one
+  batched network (``baddbmm`` over stacked weights) instead of a Python loop over ``nn.Sequential``. It is
+  built *from* SB3's critic, so for a given seed it starts from the same weights, and it loads the state
+  dicts of SB3's critic (``qf0.0.weight``, ...).
+- :func:`fused_optimizer_kwargs`: Adam's single fused kernel per step instead of one loop over the
+  parameters (the same update to float rounding).
+- :func:`polyak_update_foreach`: the target update of SB3's ``polyak_update`` as two ``_foreach`` calls.
+- :func:`frozen_parameters`: a forward pass that builds no graph to a module's parameters, for losses whose
+  gradient must reach the inputs only (SAC's actor loss through the critics).
+
+Each is checked against the plain computation in ``tests/test_fast.py``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterable, Iterator
+from typing import Any
+
+import torch as th
+from stable_baselines3.common.policies import ContinuousCritic
+from torch import nn
+
+#: Optimizers that have a fused kernel (CPU and CUDA) in the torch versions this package supports.
+_FUSED_OPTIMIZERS = (th.optim.Adam, th.optim.AdamW)
+#: Options of an optimizer that choose its implementation: when the user sets one, it is left alone.
+_IMPLEMENTATION_KEYS = ("fused", "foreach", "differentiable", "capturable")
+
+
+def fused_optimizer_kwargs(optimizer_class: type[th.optim.Optimizer], optimizer_kwargs: dict[str, Any]) -> dict:
+    """``optimizer_kwargs`` plus ``fused=True`` for Adam and AdamW, unless the user chose an implementation.
+
+    The fused kernel runs one pass over all parameters per step instead of about ten tensor operations
+    per parameter; the update is the same to float rounding. Any other optimizer is left as it is.
+    """
+    if not (isinstance(optimizer_class, type) and issubclass(optimizer_class, _FUSED_OPTIMIZERS)):
+        return dict(optimizer_kwargs)
+    if any(key in optimizer_kwargs for key in _IMPLEMENTATION_KEYS):
+        return dict(optimizer_kwargs)
+    return {**optimizer_kwargs, "fused": True}
+
+
+def policy_optimizer_kwargs(policy: Any) -> dict[str, Any]:
+    """The keyword arguments for every optimizer of ``policy``: its ``optimizer_kwargs``, plus ``fused=True``
+    when the policy has ``fused_optimizer=True`` (the package's policies; SB3's have no such attribute)."""
+    if getattr(policy, "fused_optimizer", False):
+        return fused_optimizer_kwargs(policy.optimizer_class, policy.optimizer_kwargs)
+    return dict(policy.optimizer_kwargs)
+
+
+def polyak_update_foreach(params: Iterable[th.Tensor], target_params: Iterable[th.Tensor], tau: float) -> None:
+    """``target <- (1 - tau) target + tau param`` for every pair, as SB3's ``polyak_update`` (same operations,
+    ``mul_`` then ``add_``, in the same order), in two ``_foreach`` calls instead of a loop."""
+    params, target_params = list(params), list(target_params)
+    if len(params) != len(target_params):
+        raise ValueError(f"{len(params)} parameters but {len(target_params)} target parameters")
+    if not params:
+        return
+    with th.no_grad():
+        th._foreach_mul_(target_params, 1.0 - tau)
+        th._foreach_add_(target_params, params, alpha=tau)
+
+
+@contextlib.contextmanager
+def frozen_parameters(module: nn.Module) -> Iterator[None]:
+    """Within the block, the module's parameters do not require grad: a forward pass records no graph to
+    them, so a backward pass skips their weight gradients (gradients still flow to the inputs)."""
+    params = [param for param in module.parameters() if param.requires_grad]
+    for param in params:
+        param.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for param in params:
+            param.requires_grad_(True)
+
+
+def _mlp_layers(q_net: nn.Sequential) -> tuple[list[nn.Linear], list[nn.Module]]:
+    """The Linear layers and the activations between them of an MLP made by SB3's ``create_mlp``."""
+    linears = [layer for layer in q_net if isinstance(layer, nn.Linear)]
+    activations = [layer for layer in q_net if not isinstance(layer, nn.Linear)]
+    expected = [linears[i // 2] if i % 2 == 0 else activations[i // 2] for i in range(len(q_net))]
+    if not linears or len(activations) != len(linears) - 1 or list(q_net) != expected:
+        raise ValueError(
+            f"BatchedContinuousCritic needs Q-networks of Linear layers with one activation between them "
+            f"(SB3's create_mlp), got {q_net}: pass policy_kwargs=dict(batched_critics=False)."
+        )
+    return linears, activations
+
+
+class BatchedContinuousCritic(ContinuousCritic):
+    """SB3's ``ContinuousCritic`` whose ``n_critics`` MLPs run as one batched network.
+
+    Layer ``l`` of critic ``i`` keeps its weight as ``weights[l][i]`` of shape ``(in, out)`` (the transpose of
+    ``nn.Linear.weight``) and its bias as ``biases[l][i]`` of shape ``(1, out)``; one ``baddbmm`` per layer
+    evaluates all critics. The networks are first built by SB3's own constructor and then stacked, so the
+    initial weights, and the random numbers drawn for them, are SB3's. ``forward`` returns the same tuple of
+    ``(B, 1)`` tensors as SB3's critic; :meth:`q_values` returns them as one ``(B, n_critics)`` tensor.
+
+    State dicts saved from SB3's ``ContinuousCritic`` (keys ``qf<i>.<j>.weight``) load into it.
+    The other parameters are those of SB3's ``ContinuousCritic``.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        layers = [_mlp_layers(q_net) for q_net in self.q_networks]
+        linears = [linear for linear, _ in layers]
+        self._linear_indices = [index for index, layer in enumerate(self.q_networks[0]) if isinstance(layer, nn.Linear)]
+        self.weights = nn.ParameterList(
+            nn.Parameter(th.stack([critic[l].weight.detach().t() for critic in linears]).contiguous())
+            for l in range(len(linears[0]))
+        )
+        self.biases = nn.ParameterList(
+            nn.Parameter(th.stack([critic[l].bias.detach().unsqueeze(0) for critic in linears]).contiguous())
+            for l in range(len(linears[0]))
+        )
+        self.activations = nn.ModuleList(layers[0][1])
+        for index in range(self.n_critics):
+            delattr(self, f"qf{index}")
+        self.q_networks = []
+        self._register_load_state_dict_pre_hook(self._stack_sb3_state_dict)
+
+    def _stack_sb3_state_dict(self, state_dict: dict[str, th.Tensor], prefix: str, *args: Any) -> None:
+        """Turn the keys of SB3's critic (``qf<i>.<j>.weight``, ``qf<i>.<j>.bias``) into stacked tensors."""
+        if f"{prefix}qf0.{self._linear_indices[0]}.weight" not in state_dict:
+            return
+        for layer, index in enumerate(self._linear_indices):
+            for name, target, convert in (
+                ("weight", "weights", lambda tensor: tensor.t()),
+                ("bias", "biases", lambda tensor: tensor.unsqueeze(0)),
+            ):
+                keys = [f"{prefix}qf{critic}.{index}.{name}" for critic in range(self.n_critics)]
+                if not all(key in state_dict for key in keys):
+                    return  # incomplete: load_state_dict reports the missing and unexpected keys
+                state_dict[f"{prefix}{target}.{layer}"] = th.stack([convert(state_dict.pop(key)) for key in keys])
+
+    def q_values(self, obs: th.Tensor, actions: th.Tensor, frozen: bool = False) -> th.Tensor:
+        """All critics at (s, a), shape (B, n_critics).
+
+        :param frozen: build no graph to the critics' parameters (weights, biases and features extractor),
+            only to ``actions``: for SAC's actor loss, whose gradient must not train the critics
+        """
+        with th.set_grad_enabled(th.is_grad_enabled() and not (frozen or self.share_features_extractor)):
+            features = self.extract_features(obs, self.features_extractor)
+        hidden = th.cat([features, actions], dim=1).expand(self.n_critics, -1, -1)  # (N, B, D)
+        last = len(self.weights) - 1
+        for layer, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            if frozen:
+                weight, bias = weight.detach(), bias.detach()
+            hidden = th.baddbmm(bias, hidden, weight)
+            if layer < last:
+                hidden = self.activations[layer](hidden)
+        return hidden.squeeze(-1).t()  # (N, B, 1) -> (B, N)
+
+    def forward(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, ...]:
+        q_values = self.q_values(obs, actions)
+        return tuple(q_values[:, index : index + 1] for index in range(self.n_critics))
+
+    def q1_forward(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        return self.q_values(obs, actions)[:, :1]
