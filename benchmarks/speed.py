@@ -112,7 +112,7 @@ def throughput(args: argparse.Namespace) -> None:
             f"\n{env_id}: {args.steps} timed steps after {args.warmup} random ones, {args.updates} timed updates, "
             f"{args.repeats} repeats, torch threads {th.get_num_threads()}"
         )
-        print("| variant | env-steps/s (runs) | median | × SB3 | updates/s (runs) | median | × SB3 |")
+        print("| variant | env-steps/s (runs) | median | x SB3 | updates/s (runs) | median | x SB3 |")
         print("|---|---|---|---|---|---|---|")
         for name, values in rates.items():
             env_rates, update_rates = [v[0] for v in values], [v[1] for v in values]

@@ -8,12 +8,14 @@ from sb3_maxent.common.buffers import (
     ReplayProgressCallback,
 )
 from sb3_maxent.common.temperature import Temperature
+from sb3_maxent.dspg import DSPG
 from sb3_maxent.maxent_sac import MaxEntSAC
 from sb3_maxent.sacd import SACD
 from sb3_maxent.soft_dqn import SoftDQN
 from sb3_maxent.version import __version__
 
 __all__ = [
+    "DSPG",
     "SACD",
     "EREReplayBuffer",
     "MaxEntSAC",

@@ -108,13 +108,14 @@ class BatchedContinuousCritic(ContinuousCritic):
         layers = [_mlp_layers(q_net) for q_net in self.q_networks]
         linears = [linear for linear, _ in layers]
         self._linear_indices = [index for index, layer in enumerate(self.q_networks[0]) if isinstance(layer, nn.Linear)]
+        depth = range(len(linears[0]))
         self.weights = nn.ParameterList(
-            nn.Parameter(th.stack([critic[l].weight.detach().t() for critic in linears]).contiguous())
-            for l in range(len(linears[0]))
+            nn.Parameter(th.stack([critic[layer].weight.detach().t() for critic in linears]).contiguous())
+            for layer in depth
         )
         self.biases = nn.ParameterList(
-            nn.Parameter(th.stack([critic[l].bias.detach().unsqueeze(0) for critic in linears]).contiguous())
-            for l in range(len(linears[0]))
+            nn.Parameter(th.stack([critic[layer].bias.detach().unsqueeze(0) for critic in linears]).contiguous())
+            for layer in depth
         )
         self.activations = nn.ModuleList(layers[0][1])
         for index in range(self.n_critics):

@@ -206,3 +206,29 @@ def huber_td_loss(
         _check_shape("weights", weights, target_q_values.shape)
         losses = losses * weights
     return losses.mean(), (current_q_values - target_q_values).detach()
+
+
+def soft_policy_gradient_loss(log_prob: th.Tensor, q_values: th.Tensor, ent_coef: th.Tensor | float) -> th.Tensor:
+    """Likelihood-ratio surrogate of the soft policy gradient (Shi, Song & Wu 2019, arXiv 1909.03198, its theorem).
+
+    The gradient of the maximum-entropy objective ``J = E_s E_{a~pi}[Q(s, a) - alpha log pi(a|s)]`` is
+    ``E_s E_{a~pi}[(Q(s, a) - alpha log pi(a|s) - alpha) grad log pi(a|s)]``; with M stop-gradient samples
+    ``a_j ~ pi(.|s)`` per state this loss has minus that gradient:
+
+    ``L = -mean_{s, j} [sg(min_i Q_i(s, a_j) - alpha log pi(a_j|s) - alpha) log pi(a_j|s)]``
+
+    (the ``-alpha`` term has zero mean, ``E[grad log pi] = 0``; it is kept as in the paper). Only
+    ``log_prob`` carries a gradient: the sampled actions and the critics are constants.
+
+    :param log_prob: (M, B) ``log pi(a_j|s)`` of the sampled actions, differentiable in the policy's parameters
+    :param q_values: (M, B, N) critics at the sampled actions
+    :param ent_coef: alpha
+    :return: scalar loss
+    """
+    if log_prob.dim() != 2 or q_values.dim() != 3 or q_values.shape[:2] != log_prob.shape:
+        raise ValueError(
+            f"log_prob {tuple(log_prob.shape)} must be (M, B) and q_values {tuple(q_values.shape)} (M, B, n_critics)"
+        )
+    min_q = q_values.detach().min(dim=2).values  # (M, B)
+    weight = (min_q - ent_coef * log_prob.detach() - ent_coef).detach()
+    return -(weight * log_prob).mean()

@@ -1,0 +1,133 @@
+"""Deep soft policy gradient (Shi, Song & Wu 2019, arXiv 1909.03198) for continuous actions."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch as th
+from stable_baselines3.common.type_aliases import PyTorchObs, ReplayBufferSamples
+from stable_baselines3.sac.policies import Actor
+
+from sb3_maxent.common.fast import polyak_update_foreach
+from sb3_maxent.common.losses import critic_loss, soft_policy_gradient_loss, soft_target
+from sb3_maxent.maxent_sac.maxent_sac import MaxEntSAC
+
+
+class DSPG(MaxEntSAC):
+    """Deep soft policy gradient: the likelihood-ratio gradient of the maximum-entropy objective.
+
+    Where SAC differentiates ``Q(s, a~)`` through reparameterised actions, DSPG samples ``a_j ~ pi(.|s)``
+    without gradient and follows ``E[(Q(s, a) - alpha log pi(a|s) - alpha) grad log pi(a|s)]``
+    (:func:`~sb3_maxent.common.losses.soft_policy_gradient_loss`), stabilised by clipping the gradient's
+    global norm to ``max_grad_norm``. The critics regress on the soft target
+    ``r + gamma (1 - d) mean_j [min_i Qbar_i(s', a'_j) - alpha log pibar(a'_j|s')]`` with ``a'_j`` drawn from a
+    *target policy* ``pibar``, Polyak-averaged like the target critics. Everything else (policies, twin critics,
+    temperature modes, replay buffers, save/load) is MaxEntSAC's. Choices, against the authors' code
+    (github.com/shiwj16/dspg):
+
+    - the density is the squashed Gaussian's (SAC's, with the tanh correction); the authors' Gaussian density
+      is that of the action before tanh,
+    - twin critics with their minimum (SB3's SAC; ``policy_kwargs=dict(n_critics=1)`` is the authors' single Q),
+    - the shared temperature layer (``ent_coef="auto"`` by default); the authors fix alpha = 1 and scale rewards,
+    - SB3's SAC defaults for the rest (one learning rate 3e-4, batch 256, ``tau=0.005``, one gradient step per
+      env step, nets [256, 256]); the authors use lr 5e-4 (critic) / 5e-5 (actor), batch 100, ``tau=0.01``, 4
+      gradient steps per env step, nets [800, 800], and 100 action samples per state,
+    - the actor's samples are drawn after the critic step, so its weights come from the updated critics.
+
+    Shannon entropy only; no ensembles, gSDE or OAC (each refused with the reason).
+
+    :param max_grad_norm: the global norm the actor's gradient is clipped to (the authors' 3)
+    :param n_action_samples: actions sampled per state for the policy gradient and for the soft target
+    :param args: MaxEntSAC's positional arguments (``policy``, ``env``)
+    :param kwargs: MaxEntSAC's keyword arguments
+    """
+
+    def __init__(self, *args: Any, max_grad_norm: float = 3.0, n_action_samples: int = 10, **kwargs: Any):
+        for name, allowed in (("entropy", "shannon"), ("n_policies", 1), ("use_sde", False), ("exploration", None)):
+            if kwargs.get(name, allowed) != allowed:
+                raise ValueError(
+                    f"DSPG does not support {name}={kwargs[name]!r}: its likelihood-ratio gradient is written for "
+                    f"one Gaussian policy with the Shannon entropy. Use MaxEntSAC for {name}={kwargs[name]!r}."
+                )
+        if "n_entropy_samples" in kwargs:
+            raise ValueError("DSPG takes n_action_samples (samples per state), not n_entropy_samples")
+        if not max_grad_norm > 0:
+            raise ValueError(f"max_grad_norm must be > 0, got {max_grad_norm}")
+        if int(n_action_samples) < 1:
+            raise ValueError(f"n_action_samples must be >= 1, got {n_action_samples}")
+        self.max_grad_norm = float(max_grad_norm)
+        super().__init__(*args, n_entropy_samples=int(n_action_samples), **kwargs)
+
+    @property
+    def n_action_samples(self) -> int:
+        """Actions sampled per state (stored as MaxEntSAC's ``n_entropy_samples``)."""
+        return self.n_entropy_samples
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        # the target policy lives in the policy module, so that save/load and .to(device) carry it
+        self.policy.actor_target = self.policy.make_actor()
+        self.policy.actor_target.load_state_dict(self.actor.state_dict())
+        self.policy.actor_target.set_training_mode(False)
+        self.actor_target = self.policy.actor_target
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "actor_target"]
+
+    def _update_target_networks(self) -> None:
+        """The target critics and the target policy, on the same schedule and with the same ``tau``."""
+        if self._n_updates % self.target_update_interval == 0:
+            polyak_update_foreach(self.actor.parameters(), self.actor_target.parameters(), self.tau)
+        super()._update_target_networks()
+
+    def _sampled_log_prob(self, actor: Actor, observations: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
+        """``n_action_samples`` actions per state drawn without gradient, and their log-densities with gradient.
+
+        :return: actions (M*B, D), copy j of the batch in rows ``j*B .. (j+1)*B``; ``log pi(a|s)`` as (M, B)
+        """
+        mean, log_std, _ = actor.get_action_dist_params(self._repeat(observations))
+        distribution = actor.action_dist.proba_distribution(mean, log_std)
+        with th.no_grad():
+            gaussian_actions = distribution.distribution.sample()
+        actions = th.tanh(gaussian_actions)
+        log_prob = distribution.log_prob(actions, gaussian_actions)
+        return actions, log_prob.reshape(self.n_action_samples, -1)
+
+    def _gradient_step(
+        self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float
+    ) -> tuple[th.Tensor, dict[str, float]]:
+        batch_size = replay_data.rewards.shape[0]
+        with th.no_grad():
+            next_actions, next_log_prob = self._sampled_log_prob(self.actor_target, replay_data.next_observations)
+            next_q_values = self._q_values(
+                self.critic_target, self._repeat(replay_data.next_observations), next_actions
+            )
+            target_q_values = soft_target(
+                replay_data.rewards,
+                replay_data.dones,
+                discounts,
+                next_q_values.reshape(self.n_action_samples, batch_size, -1),  # (M, B, N)
+                -next_log_prob.mean(dim=0, keepdim=True).t(),  # (B, 1): -mean_j log pibar(a'_j|s')
+                ent_coef,
+            )
+        current_q_values = self._q_values(self.critic, replay_data.observations, replay_data.actions)
+        loss_critic, td_errors = critic_loss(current_q_values, target_q_values, getattr(replay_data, "weights", None))
+        self._update_priorities(replay_data, td_errors)
+        self.critic.optimizer.zero_grad()
+        loss_critic.backward()
+        self.critic.optimizer.step()
+
+        actions, log_prob = self._sampled_log_prob(self.actor, replay_data.observations)
+        with th.no_grad():
+            q_values = self._q_values(self.critic, self._repeat(replay_data.observations), actions)
+        loss_actor = soft_policy_gradient_loss(
+            log_prob, q_values.reshape(self.n_action_samples, batch_size, -1), ent_coef
+        )
+        self.actor.optimizer.zero_grad()
+        loss_actor.backward()
+        grad_norm = th.nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
+        self.actor.optimizer.step()
+
+        entropy = -log_prob.detach().mean(dim=0)  # (B,) the Shannon estimate, for the temperature
+        losses = {"critic_loss": loss_critic.item(), "actor_loss": loss_actor.item(), "grad_norm": grad_norm.item()}
+        return entropy, losses

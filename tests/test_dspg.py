@@ -1,0 +1,121 @@
+"""DSPG: the soft policy gradient loss by hand and in expectation, the target policy, clipping, refusals."""
+
+import math
+
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_maxent import DSPG
+from sb3_maxent.common.losses import soft_policy_gradient_loss
+
+SMALL = dict(buffer_size=500, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
+
+
+def test_soft_policy_gradient_loss_by_hand():
+    # M = 1 sample, B = 2 states, N = 2 critics, alpha = 0.5
+    log_prob = th.tensor([[-1.0, -2.0]], requires_grad=True)
+    q_values = th.tensor([[[3.0, 2.0], [1.0, 5.0]]])
+    # min Q = [2, 1]; weights = min Q - alpha log pi - alpha = [2 + 0.5 - 0.5, 1 + 1 - 0.5] = [2, 1.5]
+    # L = -mean(w * log pi) = -mean([-2, -3]) = 2.5; dL/dlog pi = -w / 2 = [-1, -0.75]
+    loss = soft_policy_gradient_loss(log_prob, q_values, 0.5)
+    assert loss.item() == pytest.approx(2.5)
+    loss.backward()
+    assert th.allclose(log_prob.grad, th.tensor([[-1.0, -0.75]]))
+
+
+def test_soft_policy_gradient_is_the_gradient_of_the_objective():
+    """For pi = N(mu, sigma^2) and Q(a) = -a^2: J = -(mu^2 + sigma^2) + alpha (log sigma + log(2 pi e) / 2),
+    so dJ/dmu = -2 mu and dJ/dlog sigma = -2 sigma^2 + alpha. Minus the loss's gradient over 400k samples
+    matches to 2% of the gradient's scale."""
+    th.manual_seed(0)
+    mu = th.tensor(0.7, requires_grad=True)
+    log_sigma = th.tensor(math.log(0.5), requires_grad=True)
+    alpha, n = 0.3, 400_000
+    distribution = th.distributions.Normal(mu, log_sigma.exp())
+    actions = distribution.sample((n,))  # no gradient through the actions
+    log_prob = distribution.log_prob(actions).reshape(n, 1)  # (M, B) with B = 1
+    q_values = (-(actions**2)).reshape(n, 1, 1)
+    soft_policy_gradient_loss(log_prob, q_values, alpha).backward()
+    sigma = 0.5
+    assert -mu.grad.item() == pytest.approx(-2 * 0.7, abs=0.02 * 1.4)
+    assert -log_sigma.grad.item() == pytest.approx(-2 * sigma**2 + alpha, abs=0.02 * 1.4)
+
+
+def test_soft_policy_gradient_loss_checks_shapes():
+    with pytest.raises(ValueError, match="must be"):
+        soft_policy_gradient_loss(th.zeros(3), th.zeros(3, 1, 2), 0.1)
+    with pytest.raises(ValueError, match="must be"):
+        soft_policy_gradient_loss(th.zeros(2, 3), th.zeros(3, 2, 1), 0.1)
+
+
+def test_dspg_trains_target_policy_and_clips():
+    model = DSPG("MlpPolicy", "Pendulum-v1", seed=0, max_grad_norm=1e-3, n_action_samples=4, **SMALL)
+    initial = {key: value.clone() for key, value in model.actor_target.state_dict().items()}
+    assert all(th.equal(value, model.actor.state_dict()[key]) for key, value in initial.items())
+    model.learn(200)
+    target, actor = model.actor_target.state_dict(), model.actor.state_dict()
+    moved = [key for key in initial if not th.equal(initial[key], target[key])]
+    assert moved, "the target policy was never updated"
+    assert any(not th.equal(target[key], actor[key]) for key in target), "the target policy is a copy, not an average"
+    logs = model.logger.name_to_value
+    assert np.isfinite(logs["train/actor_loss"]) and np.isfinite(logs["train/critic_loss"])
+    assert logs["train/grad_norm"] > 1e-3  # the norm before clipping is logged
+    # the gradient the last actor step applied (still in .grad) was clipped to max_grad_norm
+    grads = [param.grad for param in model.actor.parameters() if param.grad is not None]
+    assert grads and th.linalg.vector_norm(th.stack([th.linalg.vector_norm(g) for g in grads])) <= 1e-3 * 1.0001
+    replay_data = model.replay_buffer.sample(16)
+    actions, log_prob = model._sampled_log_prob(model.actor, replay_data.observations)
+    assert actions.shape == (64, 1) and log_prob.shape == (4, 16) and not actions.requires_grad
+
+
+def test_dspg_save_load_keeps_the_target_policy(tmp_path):
+    model = DSPG("MlpPolicy", "Pendulum-v1", seed=1, n_action_samples=2, **SMALL)
+    model.learn(120)
+    model.save(tmp_path / "dspg.zip")
+    loaded = DSPG.load(tmp_path / "dspg.zip")
+    assert loaded.n_action_samples == 2 and loaded.max_grad_norm == 3.0
+    for key, value in model.actor_target.state_dict().items():
+        assert th.equal(value, loaded.actor_target.state_dict()[key]), key
+    obs = np.zeros((1, 3), dtype=np.float32)
+    assert np.allclose(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(entropy="tsallis"), "entropy='tsallis'"),
+        (dict(n_policies=2), "n_policies=2"),
+        (dict(use_sde=True), "use_sde=True"),
+        (dict(exploration="oac"), "exploration='oac'"),
+        (dict(max_grad_norm=0.0), "max_grad_norm"),
+        (dict(n_action_samples=0), "n_action_samples"),
+        (dict(n_entropy_samples=4), "n_action_samples"),
+    ],
+)
+def test_dspg_refuses_what_it_does_not_support(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        DSPG("MlpPolicy", "Pendulum-v1", **kwargs)
+
+
+def test_dspg_refuses_discrete_actions():
+    with pytest.raises(ValueError, match="Box"):
+        DSPG("MlpPolicy", "CartPole-v1")
+
+
+def test_dspg_vectorized_envs_seeding_and_progress_bar():
+    from stable_baselines3.common.env_util import make_vec_env
+
+    def run(seed):
+        env = make_vec_env("Pendulum-v1", n_envs=2, seed=seed)
+        model = DSPG("MlpPolicy", env, seed=seed, n_action_samples=2, **SMALL)
+        model.learn(100, progress_bar=True)
+        return model, env
+
+    first, env = run(4)
+    second, _ = run(4)
+    assert first.num_timesteps >= 100 and first._n_updates > 0
+    for key, value in first.policy.state_dict().items():
+        assert th.equal(value, second.policy.state_dict()[key]), key
+    actions, _ = first.predict(env.reset(), deterministic=True)
+    assert actions.shape == (2, 1)

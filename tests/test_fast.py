@@ -1,0 +1,215 @@
+"""The speed paths compute what the plain computations compute (sb3_maxent.common.fast, docs/guide/performance.md)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import ContinuousCritic
+from stable_baselines3.common.torch_layers import FlattenExtractor
+from stable_baselines3.common.utils import polyak_update
+
+from sb3_maxent import SACD, MaxEntSAC
+from sb3_maxent.common.fast import (
+    BatchedContinuousCritic,
+    frozen_parameters,
+    fused_optimizer_kwargs,
+    polyak_update_foreach,
+)
+from sb3_maxent.common.off_policy import float32_matmul_precision
+
+OBS_SPACE = spaces.Box(-1.0, 1.0, (5,))
+ACTION_SPACE = spaces.Box(-1.0, 1.0, (3,))
+
+
+def _critics(cls, seed, n_critics, net_arch):
+    th.manual_seed(seed)
+    return cls(
+        OBS_SPACE,
+        ACTION_SPACE,
+        net_arch=net_arch,
+        features_extractor=FlattenExtractor(OBS_SPACE),
+        features_dim=5,
+        n_critics=n_critics,
+        share_features_extractor=False,
+    )
+
+
+def _sb3_layout_grads(batched: BatchedContinuousCritic) -> dict[str, th.Tensor]:
+    """The batched critic's gradients under SB3's parameter names (qf<i>.<j>.weight)."""
+    grads = {}
+    for index, weight, bias in zip(batched._linear_indices, batched.weights, batched.biases, strict=True):
+        for critic in range(batched.n_critics):
+            grads[f"qf{critic}.{index}.weight"] = weight.grad[critic].t()
+            grads[f"qf{critic}.{index}.bias"] = bias.grad[critic, 0]
+    return grads
+
+
+@pytest.mark.parametrize("n_critics, net_arch", [(2, [64, 64]), (1, [16]), (3, [8, 4]), (2, [])])
+def test_batched_critic_same_weights_values_and_gradients_as_sb3(n_critics, net_arch):
+    """Built from the same seed, the batched critic starts from SB3's weights; on random inputs its Q-values,
+    its parameter gradients and the gradient to the actions equal SB3's to float tolerance."""
+    plain = _critics(ContinuousCritic, 7, n_critics, net_arch)
+    batched = _critics(BatchedContinuousCritic, 7, n_critics, net_arch)
+    assert sum(p.numel() for p in plain.parameters()) == sum(p.numel() for p in batched.parameters())
+    initial = {key: value.clone() for key, value in batched.state_dict().items()}
+    batched.load_state_dict(plain.state_dict())  # SB3's keys load into the stacked layout
+    for key, value in initial.items():
+        assert th.equal(value, batched.state_dict()[key]), f"{key}: not SB3's initial weights"
+
+    gen = th.Generator().manual_seed(0)
+    obs, actions = th.randn(33, 5, generator=gen), th.rand(33, 3, generator=gen) * 2 - 1
+    weights = th.randn(33, n_critics, generator=gen)
+    q_plain = th.cat(plain(obs, actions), dim=1)
+    q_batched = batched.q_values(obs, actions)
+    assert q_batched.shape == (33, n_critics)
+    assert th.allclose(q_plain, q_batched, atol=1e-5)
+    assert all(th.allclose(a, b, atol=1e-5) for a, b in zip(plain(obs, actions), batched(obs, actions), strict=False))
+    assert th.allclose(plain.q1_forward(obs, actions), batched.q1_forward(obs, actions), atol=1e-5)
+
+    (q_plain * weights).sum().backward()
+    (q_batched * weights).sum().backward()
+    grads = _sb3_layout_grads(batched)
+    for name, param in plain.named_parameters():
+        assert th.allclose(param.grad, grads[name], atol=1e-4, rtol=1e-4), name
+
+
+def test_frozen_q_values_give_action_gradients_only():
+    """The actor loss's path: the gradient reaches the actions as through SB3's critic, no critic parameter."""
+    plain = _critics(ContinuousCritic, 3, 2, [32, 32])
+    batched = _critics(BatchedContinuousCritic, 3, 2, [32, 32])
+    obs = th.randn(17, 5)
+    actions_plain = (th.rand(17, 3) * 2 - 1).requires_grad_(True)
+    actions_batched = actions_plain.detach().clone().requires_grad_(True)
+    with frozen_parameters(plain):
+        q_plain = th.cat(plain(obs, actions_plain), dim=1)
+    q_batched = batched.q_values(obs, actions_batched, frozen=True)
+    q_plain.min(dim=1).values.sum().backward()
+    q_batched.min(dim=1).values.sum().backward()
+    assert th.allclose(actions_plain.grad, actions_batched.grad, atol=1e-5)
+    assert all(param.grad is None for param in [*plain.parameters(), *batched.parameters()])
+    assert all(param.requires_grad for param in [*plain.parameters(), *batched.parameters()])
+
+
+def test_frozen_parameters_restores_requires_grad_after_an_error():
+    net = th.nn.Linear(3, 2)
+    net.bias.requires_grad_(False)  # left as the user set it
+    with pytest.raises(RuntimeError, match="boom"), frozen_parameters(net):
+        assert not net.weight.requires_grad
+        raise RuntimeError("boom")
+    assert net.weight.requires_grad and not net.bias.requires_grad
+
+
+def test_batched_critic_refuses_an_incomplete_sb3_state_dict():
+    plain = _critics(ContinuousCritic, 1, 2, [8])
+    batched = _critics(BatchedContinuousCritic, 1, 2, [8])
+    state = plain.state_dict()
+    del state["qf1.2.weight"]
+    with pytest.raises(RuntimeError, match=r"qf1\.2\.weight|weights"):
+        batched.load_state_dict(state)
+
+
+def test_polyak_update_foreach_equals_sb3():
+    gen = th.Generator().manual_seed(1)
+    params = [th.randn(4, 3, generator=gen), th.randn(7, generator=gen)]
+    target_sb3 = [th.randn(4, 3, generator=gen), th.randn(7, generator=gen)]
+    target_ours = [tensor.clone() for tensor in target_sb3]
+    polyak_update(params, target_sb3, 0.005)
+    polyak_update_foreach(params, target_ours, 0.005)
+    assert all(
+        th.equal(a, b) for a, b in zip(target_sb3, target_ours, strict=False)
+    )  # the same operations: bit for bit
+    polyak_update_foreach([], [], 0.5)  # nothing to do (no batch norm statistics)
+    with pytest.raises(ValueError, match="target parameters"):
+        polyak_update_foreach(params, target_ours[:1], 0.5)
+
+
+def test_fused_optimizer_kwargs():
+    assert fused_optimizer_kwargs(th.optim.Adam, {"eps": 1e-5}) == {"eps": 1e-5, "fused": True}
+    assert fused_optimizer_kwargs(th.optim.AdamW, {}) == {"fused": True}
+    assert fused_optimizer_kwargs(th.optim.Adam, {"foreach": False}) == {"foreach": False}  # the user's choice
+    assert fused_optimizer_kwargs(th.optim.SGD, {"momentum": 0.9}) == {"momentum": 0.9}
+
+
+def test_fused_adam_takes_the_same_steps():
+    gen = th.Generator().manual_seed(2)
+    start, grads = th.randn(50, generator=gen), [th.randn(50, generator=gen) for _ in range(20)]
+    results = []
+    for kwargs in ({}, fused_optimizer_kwargs(th.optim.Adam, {})):
+        param = th.nn.Parameter(start.clone())
+        optimizer = th.optim.Adam([param], lr=1e-2, **kwargs)
+        for grad in grads:
+            param.grad = grad.clone()
+            optimizer.step()
+        results.append(param.detach())
+    assert th.allclose(results[0], results[1], atol=1e-6)
+
+
+def test_policies_use_the_fast_paths_and_can_turn_them_off():
+    fast = MaxEntSAC("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8]))
+    assert isinstance(fast.critic, BatchedContinuousCritic)
+    assert isinstance(fast.critic_target, BatchedContinuousCritic)
+    optimizers = [fast.actor.optimizer, fast.critic.optimizer, fast.temperature.optimizer]
+    assert all(optimizer.defaults["fused"] for optimizer in optimizers)
+    assert "fused" not in fast.policy.optimizer_kwargs  # not saved: a file does not ask for it elsewhere
+    plain = MaxEntSAC(
+        "MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8], batched_critics=False, fused_optimizer=False)
+    )
+    assert type(plain.critic) is ContinuousCritic
+    assert not plain.actor.optimizer.defaults["fused"]
+    user = MaxEntSAC("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[8], optimizer_kwargs={"foreach": True}))
+    assert user.critic.optimizer.defaults["foreach"] and not user.critic.optimizer.defaults["fused"]
+    sacd = SACD("MlpPolicy", "CartPole-v1", n_policies=2, policy_kwargs=dict(net_arch=[8]))
+    assert all(actor.optimizer.defaults["fused"] for actor in sacd.actors)
+    assert sacd.critic.optimizer.defaults["fused"]
+
+
+def test_batched_critics_save_load_and_sb3_layout_files(tmp_path):
+    """A model with batched critics round-trips; a file saved with SB3's critic layout (the policy class of
+    earlier versions) still loads, into SB3's critic."""
+    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[8]))
+    model.learn(80)
+    model.save(tmp_path / "batched.zip")
+    loaded = MaxEntSAC.load(tmp_path / "batched.zip")
+    assert isinstance(loaded.critic, BatchedContinuousCritic)
+    obs = np.zeros((1, 3), dtype=np.float32)
+    actions = th.zeros(1, 1)
+    obs_tensor = th.as_tensor(obs)
+    assert th.allclose(model.critic.q_values(obs_tensor, actions), loaded.critic.q_values(obs_tensor, actions))
+    assert np.allclose(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
+
+    from stable_baselines3.sac.policies import SACPolicy
+
+    old = MaxEntSAC(SACPolicy, "Pendulum-v1", learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[8]))
+    old.learn(80)
+    old.save(tmp_path / "sb3_layout.zip")
+    loaded_old = MaxEntSAC.load(tmp_path / "sb3_layout.zip", env=gym.make("Pendulum-v1"))
+    assert type(loaded_old.critic) is ContinuousCritic
+    loaded_old.learn(20, reset_num_timesteps=False)  # trains with SB3's critic (frozen actor-loss path)
+
+
+def test_matmul_precision_applies_during_training_only():
+    previous = th.get_float32_matmul_precision()
+    seen = []
+    model = MaxEntSAC(
+        "MlpPolicy",
+        "Pendulum-v1",
+        learning_starts=20,
+        batch_size=8,
+        matmul_precision="medium",
+        policy_kwargs=dict(net_arch=[8]),
+    )
+    original = model._gradient_step
+
+    def spy(*args, **kwargs):
+        seen.append(th.get_float32_matmul_precision())
+        return original(*args, **kwargs)
+
+    model._gradient_step = spy
+    model.learn(25)
+    assert seen and set(seen) == {"medium"}
+    assert th.get_float32_matmul_precision() == previous
+    with float32_matmul_precision(None):
+        assert th.get_float32_matmul_precision() == previous
+    with pytest.raises(ValueError, match="matmul_precision"):
+        MaxEntSAC("MlpPolicy", "Pendulum-v1", matmul_precision="bf16")
