@@ -5,7 +5,9 @@ Two modes, both running every variant in one process:
 ``throughput``: for each env and each repeat, every variant in turn (alternating, so that a noisy neighbour
 slows them all alike) collects ``--warmup`` random steps, then runs ``--steps`` steps of SB3's loop (one
 gradient step per env step) that are timed. Then, on the same filled buffer, ``--updates`` gradient steps
-alone are timed. Prints env-steps/s and gradient-steps/s per run, their medians, and the ratio to SB3::
+alone are timed. Prints env-steps/s and gradient-steps/s per run, their medians, and the ratio to SB3, each
+computed from the process's CPU time (``time.process_time``: with one torch thread, what the run itself
+used, which other jobs on a shared machine do not inflate) and, in the last column, from wall-clock time::
 
     python -m benchmarks.speed throughput --envs HalfCheetahBulletEnv-v0 Pendulum-v1 --repeats 3
 
@@ -81,48 +83,54 @@ VARIANTS = {
 }
 
 
-def _timed_run(variant: Variant, env_id: str, seed: int, warmup: int, steps: int, updates: int) -> tuple[float, float]:
-    """env-steps/s over ``steps`` steps after ``warmup`` random ones, then gradient-steps/s of ``train`` alone."""
+def _timed_run(variant: Variant, env_id: str, seed: int, warmup: int, steps: int, updates: int) -> dict[str, float]:
+    """Rates over ``steps`` env steps after ``warmup`` random ones, then of ``updates`` gradient steps of ``train``
+    alone: per CPU second of this process (``env_cpu``, ``update_cpu``) and per wall-clock second (``env_wall``)."""
     model = variant.make(env_id, seed, learning_starts=warmup, **HYPERPARAMS.get(env_id, {}))
     model.learn(warmup + 1)  # random actions into the buffer, and one first gradient step (lazy allocations)
-    start = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     model.learn(steps, reset_num_timesteps=False)
-    env_rate = steps / (time.perf_counter() - start)
-    start = time.perf_counter()
+    rates = {"env_cpu": steps / (time.process_time() - cpu), "env_wall": steps / (time.perf_counter() - wall)}
+    cpu = time.process_time()
     model.train(gradient_steps=updates, batch_size=model.batch_size)
-    update_rate = updates / (time.perf_counter() - start)
-    return env_rate, update_rate
+    rates["update_cpu"] = updates / (time.process_time() - cpu)
+    return rates
+
+
+def _cells(values: list[float], base: float | None) -> str:
+    median = float(np.median(values))
+    ratio = f"{median / base:.2f}" if base else "-"
+    return f"{', '.join(f'{v:.0f}' for v in values)} | {median:.0f} | {ratio}"
 
 
 def throughput(args: argparse.Namespace) -> None:
     names = [name for name in args.variants if name != "sbx_sac" or args.sbx]
+    keys = ("env_cpu", "update_cpu", "env_wall")
     for env_id in args.envs:
         register_env_package(env_id)
-        rates: dict[str, list[tuple[float, float]]] = {name: [] for name in names}
+        runs: dict[str, list[dict[str, float]]] = {name: [] for name in names}
         for repeat in range(args.repeats):
             for name in names:
-                env_rate, update_rate = _timed_run(
-                    VARIANTS[name], env_id, repeat, args.warmup, args.steps, args.updates
+                rates = _timed_run(VARIANTS[name], env_id, repeat, args.warmup, args.steps, args.updates)
+                runs[name].append(rates)
+                print(
+                    f"{env_id} {name} repeat={repeat}: {rates['env_cpu']:.1f} env-steps/cpu-s, "
+                    f"{rates['update_cpu']:.1f} updates/cpu-s, {rates['env_wall']:.1f} env-steps/s wall",
+                    flush=True,
                 )
-                rates[name].append((env_rate, update_rate))
-                print(f"{env_id} {name} repeat={repeat}: {env_rate:.1f} env-steps/s, {update_rate:.1f} updates/s")
-        base_env = np.median([rate[0] for rate in rates["sb3_sac"]]) if "sb3_sac" in rates else None
-        base_update = np.median([rate[1] for rate in rates["sb3_sac"]]) if "sb3_sac" in rates else None
+        base = {key: float(np.median([r[key] for r in runs["sb3_sac"]])) if "sb3_sac" in runs else None for key in keys}
         print(
             f"\n{env_id}: {args.steps} timed steps after {args.warmup} random ones, {args.updates} timed updates, "
             f"{args.repeats} repeats, torch threads {th.get_num_threads()}"
         )
-        print("| variant | env-steps/s (runs) | median | x SB3 | updates/s (runs) | median | x SB3 |")
-        print("|---|---|---|---|---|---|---|")
-        for name, values in rates.items():
-            env_rates, update_rates = [v[0] for v in values], [v[1] for v in values]
-            env_median, update_median = float(np.median(env_rates)), float(np.median(update_rates))
-            env_ratio = f"{env_median / base_env:.2f}" if base_env else "-"
-            update_ratio = f"{update_median / base_update:.2f}" if base_update else "-"
-            print(
-                f"| {name} | {', '.join(f'{r:.0f}' for r in env_rates)} | {env_median:.0f} | {env_ratio} | "
-                f"{', '.join(f'{r:.0f}' for r in update_rates)} | {update_median:.0f} | {update_ratio} |"
-            )
+        print(
+            "| variant | env-steps per CPU s (runs) | median | x SB3 | updates per CPU s (runs) | median | x SB3 "
+            "| env-steps per wall s (runs) | median | x SB3 |"
+        )
+        print("|---|---|---|---|---|---|---|---|---|---|")
+        for name, values in runs.items():
+            cells = " | ".join(_cells([v[key] for v in values], base[key]) for key in keys)
+            print(f"| {name} | {cells} |")
         print()
 
 

@@ -29,6 +29,7 @@ CASES = [
     ("maxent_sac", "Pendulum-v1", ["learning_starts:50"]),
     ("sac_ere", "Pendulum-v1", ["learning_starts:50"]),
     ("soft_dqn", "CartPole-v1", ["learning_starts:50"]),
+    ("dspg", "Pendulum-v1", ["learning_starts:50"]),
 ]
 
 

@@ -223,8 +223,16 @@ def check_keys(algo_class: type, hyperparams: dict[str, Any]) -> None:
     import difflib
     import inspect
 
-    accepted = {name for name in inspect.signature(algo_class.__init__).parameters if name not in ("self", "env")}
-    accepted = (accepted - {"policy", "_init_setup_model", "kwargs", "args"}) | ZOO_KEYS
+    accepted: set[str] = set()
+    for klass in algo_class.__mro__:  # a subclass that passes **kwargs on (DSPG) accepts its parent's too
+        if "__init__" not in klass.__dict__:
+            continue
+        parameters = inspect.signature(klass.__dict__["__init__"]).parameters.values()
+        variadic = (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
+        accepted |= {parameter.name for parameter in parameters if parameter.kind not in variadic}
+        if not any(parameter.kind is inspect.Parameter.VAR_KEYWORD for parameter in parameters):
+            break
+    accepted = (accepted - {"self", "env", "policy", "_init_setup_model"}) | ZOO_KEYS
     for key in hyperparams:
         if key not in accepted:
             close = difflib.get_close_matches(key, sorted(accepted), n=1)

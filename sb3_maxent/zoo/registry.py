@@ -15,6 +15,7 @@ ALGO_CLASSES: dict[str, str] = {
     "maxent_sac": "MaxEntSAC",
     "sac_ere": "MaxEntSAC",
     "soft_dqn": "SoftDQN",
+    "dspg": "DSPG",
 }
 
 

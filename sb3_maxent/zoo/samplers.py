@@ -156,6 +156,25 @@ def sample_sac_ere_params(trial: optuna.Trial, n_actions: int, n_envs: int, addi
     return _sample_maxent_sac(trial, ["ere"])
 
 
+# -- DSPG ---------------------------------------------------------------------------------------------
+def convert_dspg_params(params: dict[str, Any]) -> dict[str, Any]:
+    """DSPG: common knobs, tau, temperature, the actor's gradient clip and the action samples per state."""
+    entry = {**_convert_common(params), "tau": params["tau"], **_convert_temperature(params)}
+    entry["max_grad_norm"] = params["max_grad_norm"]
+    entry["n_action_samples"] = int(params["n_action_samples"])
+    return entry
+
+
+def sample_dspg_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    # each gradient step evaluates batch_size * n_action_samples actions: both ranges kept moderate
+    _suggest_common(trial, batch_pows=(5, 8))
+    trial.suggest_float("tau", 1e-3, 0.08, log=True)
+    _suggest_temperature(trial)
+    trial.suggest_float("max_grad_norm", 0.3, 10.0, log=True)
+    trial.suggest_categorical("n_action_samples", [1, 4, 10])
+    return convert_hyperparams(convert_dspg_params(trial.params))
+
+
 # -- SoftDQN ------------------------------------------------------------------------------------------
 def convert_soft_dqn_params(params: dict[str, Any]) -> dict[str, Any]:
     """SoftDQN: common knobs, hard target updates every ``target_update_interval`` steps, constant or
@@ -177,10 +196,12 @@ SAMPLERS = {
     "maxent_sac": sample_maxent_sac_params,
     "sac_ere": sample_sac_ere_params,
     "soft_dqn": sample_soft_dqn_params,
+    "dspg": sample_dspg_params,
 }
 CONVERTERS = {
     "sacd": convert_sacd_params,
     "maxent_sac": convert_maxent_sac_params,
     "sac_ere": convert_maxent_sac_params,
     "soft_dqn": convert_soft_dqn_params,
+    "dspg": convert_dspg_params,
 }
