@@ -119,3 +119,10 @@ def test_dspg_vectorized_envs_seeding_and_progress_bar():
         assert th.equal(value, second.policy.state_dict()[key]), key
     actions, _ = first.predict(env.reset(), deterministic=True)
     assert actions.shape == (2, 1)
+
+
+def test_dspg_refuses_a_policy_without_target_policy():
+    from sb3_maxent.maxent_sac.policies import MaxEntSACPolicy
+
+    with pytest.raises(ValueError, match="DSPGPolicy"):
+        DSPG(MaxEntSACPolicy, "Pendulum-v1")

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import torch as th
+from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import PyTorchObs, ReplayBufferSamples
 from stable_baselines3.sac.policies import Actor
 
 from sb3_maxent.common.fast import polyak_update_foreach
 from sb3_maxent.common.losses import critic_loss, soft_policy_gradient_loss, soft_target
+from sb3_maxent.dspg.policies import CnnPolicy, DSPGPolicy, MlpPolicy, MultiInputPolicy
 from sb3_maxent.maxent_sac.maxent_sac import MaxEntSAC
 
 
@@ -42,6 +44,13 @@ class DSPG(MaxEntSAC):
     :param kwargs: MaxEntSAC's keyword arguments
     """
 
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    policy: DSPGPolicy
+
     def __init__(self, *args: Any, max_grad_norm: float = 3.0, n_action_samples: int = 10, **kwargs: Any):
         for name, allowed in (("entropy", "shannon"), ("n_policies", 1), ("use_sde", False), ("exploration", None)):
             if kwargs.get(name, allowed) != allowed:
@@ -65,10 +74,11 @@ class DSPG(MaxEntSAC):
 
     def _setup_model(self) -> None:
         super()._setup_model()
-        # the target policy lives in the policy module, so that save/load and .to(device) carry it
-        self.policy.actor_target = self.policy.make_actor()
-        self.policy.actor_target.load_state_dict(self.actor.state_dict())
-        self.policy.actor_target.set_training_mode(False)
+        if not isinstance(self.policy, DSPGPolicy):
+            raise ValueError(
+                f"DSPG needs a policy with a target policy (sb3_maxent.dspg.policies.DSPGPolicy or a subclass), "
+                f"got {type(self.policy).__name__}: use 'MlpPolicy', 'CnnPolicy' or 'MultiInputPolicy'."
+            )
         self.actor_target = self.policy.actor_target
 
     def _excluded_save_params(self) -> list[str]:
