@@ -12,11 +12,13 @@ from sb3_maxent.dspg import DSPG
 from sb3_maxent.maxent_sac import MaxEntSAC
 from sb3_maxent.sacd import SACD
 from sb3_maxent.soft_dqn import SoftDQN
+from sb3_maxent.sql import SQL
 from sb3_maxent.version import __version__
 
 __all__ = [
     "DSPG",
     "SACD",
+    "SQL",
     "EREReplayBuffer",
     "MaxEntSAC",
     "PrioritizedEREReplayBuffer",

@@ -5,10 +5,16 @@ import pytest
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 
-from sb3_maxent import DSPG, SACD, MaxEntSAC, SoftDQN
+from sb3_maxent import DSPG, SACD, SQL, MaxEntSAC, SoftDQN
 
 # (algorithm, a small env with an action space it supports); later algorithms join this list
-MODEL_LIST = [(SACD, "CartPole-v1"), (MaxEntSAC, "Pendulum-v1"), (SoftDQN, "CartPole-v1"), (DSPG, "Pendulum-v1")]
+MODEL_LIST = [
+    (SACD, "CartPole-v1"),
+    (MaxEntSAC, "Pendulum-v1"),
+    (SoftDQN, "CartPole-v1"),
+    (DSPG, "Pendulum-v1"),
+    (SQL, "Pendulum-v1"),
+]
 LEARNED_TEMPERATURE = (SACD, MaxEntSAC, DSPG)
 SMALL = dict(buffer_size=500, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 

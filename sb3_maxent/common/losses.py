@@ -6,6 +6,8 @@ discrete actions. Every function is tested against a case computed by hand in ``
 
 from __future__ import annotations
 
+import math
+
 import torch as th
 
 
@@ -232,3 +234,24 @@ def soft_policy_gradient_loss(log_prob: th.Tensor, q_values: th.Tensor, ent_coef
     min_q = q_values.detach().min(dim=2).values  # (M, B)
     weight = (min_q - ent_coef * log_prob.detach() - ent_coef).detach()
     return -(weight * log_prob).mean()
+
+
+def importance_sampled_soft_value(
+    q_values: th.Tensor, ent_coef: th.Tensor | float, log_proposal: th.Tensor | float
+) -> th.Tensor:
+    """Soft value of continuous actions by importance sampling (Haarnoja et al. 2017, arXiv 1702.08165, eq. 10).
+
+    ``V(s) = alpha log E_{a~q}[exp(Q(s, a) / alpha) / q(a)] ~ alpha (logsumexp_j(Q(s, a_j) / alpha - log q(a_j))
+    - log M)`` for M samples ``a_j ~ q``, computed with ``logsumexp`` (no overflow). With the uniform proposal
+    over ``[-1, 1]^D``, ``log q = -D log 2``.
+
+    :param q_values: (M, B) Q-values of the M sampled actions per state
+    :param ent_coef: alpha > 0
+    :param log_proposal: ``log q(a_j)``: a float, or (M, B)
+    :return: (B, 1)
+    """
+    if q_values.dim() != 2:
+        raise ValueError(f"q_values has shape {tuple(q_values.shape)}, expected (M, B)")
+    n_samples = q_values.shape[0]
+    log_weights = q_values / ent_coef - log_proposal  # (M, B)
+    return (ent_coef * (th.logsumexp(log_weights, dim=0) - math.log(n_samples))).unsqueeze(-1)

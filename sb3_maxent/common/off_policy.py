@@ -332,13 +332,14 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
 
     def _gradient_step(
         self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float
-    ) -> tuple[th.Tensor, dict[str, float]]:
+    ) -> tuple[th.Tensor | None, dict[str, float]]:
         """One update of the critics and the actor on a batch: the algorithm's own maths.
 
         :param replay_data: the batch (with ``weights`` and ``indices`` under prioritized replay)
         :param ent_coef: alpha for this step (the temperature is updated after this call)
         :param discounts: gamma, or the per-sample discounts of n-step returns
-        :return: the policy's entropy per state (B,), detached, for the temperature; and the losses to log
+        :return: the policy's entropy per state (B,), detached, for the temperature (``None`` for a policy without
+            an entropy estimate, whose temperature is then constant or annealed); and the losses to log
         """
         raise NotImplementedError
 
@@ -364,10 +365,11 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             for key, value in losses.items():
                 logs[key].append(value)
             logs["ent_coef"].append(ent_coef.item())
-            logs["entropy"].append(entropy.mean().item())
-            loss_ent_coef = self.temperature.update(entropy, progress_remaining)
-            if loss_ent_coef is not None:
-                logs["ent_coef_loss"].append(loss_ent_coef)
+            if entropy is not None:  # None: the policy has no entropy estimate (SQL), alpha is not learned
+                logs["entropy"].append(entropy.mean().item())
+                loss_ent_coef = self.temperature.update(entropy, progress_remaining)
+                if loss_ent_coef is not None:
+                    logs["ent_coef_loss"].append(loss_ent_coef)
             self._n_updates += 1
             self._update_target_networks()
 

@@ -1,0 +1,229 @@
+"""Policies of SQL: an amortised SVGD sampler, soft Q-networks and their targets."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
+from stable_baselines3.common.preprocessing import get_action_dim
+from stable_baselines3.common.torch_layers import (
+    BaseFeaturesExtractor,
+    CombinedExtractor,
+    FlattenExtractor,
+    NatureCNN,
+    create_mlp,
+    get_actor_critic_arch,
+)
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import nn
+
+from sb3_maxent.common.fast import BatchedContinuousCritic, policy_optimizer_kwargs
+
+
+class SVGDSampler(BasePolicy):
+    """The amortised sampler ``a = f(s, xi)``, ``xi ~ N(0, I)``: an MLP of the state's features and the noise with
+    a tanh output in [-1, 1] (Haarnoja et al. 2017, section 3.2). It is trained by SVGD towards
+    ``pi(a|s) ~ exp(Q(s, a) / alpha)``; it has no tractable density.
+
+    :param observation_space: observation space
+    :param action_space: a bounded Box
+    :param net_arch: hidden layer sizes
+    :param features_extractor: network that turns observations into features
+    :param features_dim: number of features
+    :param activation_fn: activation function
+    :param normalize_images: whether to divide image observations by 255
+    :param noise_dim: dimension of ``xi`` (default: the action dimension)
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        net_arch: list[int],
+        features_extractor: BaseFeaturesExtractor,
+        features_dim: int,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        normalize_images: bool = True,
+        noise_dim: int | None = None,
+    ):
+        super().__init__(
+            observation_space,
+            action_space,
+            features_extractor=features_extractor,
+            normalize_images=normalize_images,
+            squash_output=True,
+        )
+        self.net_arch, self.activation_fn, self.features_dim = net_arch, activation_fn, features_dim
+        self.action_dim = get_action_dim(action_space)
+        self.noise_dim = int(noise_dim or self.action_dim)
+        layers = create_mlp(features_dim + self.noise_dim, self.action_dim, net_arch, activation_fn, squash_output=True)
+        self.net = nn.Sequential(*layers)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            net_arch=self.net_arch,
+            features_dim=self.features_dim,
+            activation_fn=self.activation_fn,
+            features_extractor=self.features_extractor,
+            noise_dim=self.noise_dim,
+        )
+        return data
+
+    def sample(self, obs: PyTorchObs, n_particles: int, deterministic: bool = False) -> th.Tensor:
+        """``n_particles`` actions per state, shape (B, K, D), differentiable in the sampler's parameters.
+
+        :param deterministic: use ``xi = 0`` (the documented rule of ``predict(deterministic=True)``)
+        """
+        features = self.extract_features(obs, self.features_extractor)  # (B, F)
+        batch = features.shape[0]
+        shape = (batch, n_particles, self.noise_dim)
+        noise = features.new_zeros(shape) if deterministic else th.randn(shape, device=features.device)
+        inputs = th.cat([features.unsqueeze(1).expand(-1, n_particles, -1), noise], dim=-1)
+        return self.net(inputs)
+
+    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        return self.sample(obs, 1, deterministic).squeeze(1)
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        return self(observation, deterministic)
+
+
+class SQLPolicy(BasePolicy):
+    """SVGD sampler (``actor``), soft Q-networks (``critic``) and target Q-networks (``critic_target``) of SQL.
+
+    The Q-networks are SB3's ``ContinuousCritic`` (batched by default, as MaxEntSAC's). The parameters follow
+    SB3's ``SACPolicy``; the others:
+
+    :param n_critics: number of Q-networks (1, the paper's, by default; with more, their minimum is used)
+    :param noise_dim: dimension of the sampler's noise (default: the action dimension)
+    :param batched_critics: evaluate the Q-networks as one batched network (the same numbers)
+    :param fused_optimizer: give Adam ``fused=True`` (the same update to float rounding)
+    """
+
+    actor: SVGDSampler
+    critic: ContinuousCritic
+    critic_target: ContinuousCritic
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        net_arch: list[int] | dict[str, list[int]] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+        n_critics: int = 1,
+        noise_dim: int | None = None,
+        batched_critics: bool = True,
+        fused_optimizer: bool = True,
+    ):
+        super().__init__(
+            observation_space,
+            action_space,
+            features_extractor_class,
+            features_extractor_kwargs,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+            squash_output=True,
+            normalize_images=normalize_images,
+        )
+        if net_arch is None:
+            net_arch = [256, 256]
+        actor_arch, critic_arch = get_actor_critic_arch(net_arch)
+        self.net_arch, self.activation_fn = net_arch, activation_fn
+        self.n_critics, self.noise_dim = n_critics, noise_dim
+        self.batched_critics, self.fused_optimizer = bool(batched_critics), bool(fused_optimizer)
+        common = {
+            "observation_space": self.observation_space,
+            "action_space": self.action_space,
+            "activation_fn": activation_fn,
+            "normalize_images": normalize_images,
+        }
+        self.actor_kwargs = {**common, "net_arch": actor_arch, "noise_dim": noise_dim}
+        self.critic_kwargs = {
+            **common,
+            "net_arch": critic_arch,
+            "n_critics": n_critics,
+            "share_features_extractor": False,
+        }
+        self._build(lr_schedule)
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        self.actor = self.make_actor()
+        self.actor.optimizer = self.optimizer_class(
+            self.actor.parameters(),
+            lr=lr_schedule(1),  # type: ignore[call-arg]
+            **policy_optimizer_kwargs(self),
+        )
+        self.critic = self.make_critic()
+        self.critic_target = self.make_critic()
+        self.critic_target.load_state_dict(self.critic.state_dict())
+        self.critic_target.set_training_mode(False)
+        self.critic.optimizer = self.optimizer_class(
+            self.critic.parameters(),
+            lr=lr_schedule(1),  # type: ignore[call-arg]
+            **policy_optimizer_kwargs(self),
+        )
+
+    def make_actor(self, features_extractor: BaseFeaturesExtractor | None = None) -> SVGDSampler:
+        actor_kwargs = self._update_features_extractor(self.actor_kwargs, features_extractor)
+        return SVGDSampler(**actor_kwargs).to(self.device)
+
+    def make_critic(self, features_extractor: BaseFeaturesExtractor | None = None) -> ContinuousCritic:
+        critic_kwargs = self._update_features_extractor(self.critic_kwargs, features_extractor)
+        critic_class = BatchedContinuousCritic if self.batched_critics else ContinuousCritic
+        return critic_class(**critic_kwargs).to(self.device)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            net_arch=self.net_arch,
+            activation_fn=self.activation_fn,
+            n_critics=self.n_critics,
+            noise_dim=self.noise_dim,
+            batched_critics=self.batched_critics,
+            fused_optimizer=self.fused_optimizer,
+            lr_schedule=self._dummy_schedule,
+            optimizer_class=self.optimizer_class,
+            optimizer_kwargs=self.optimizer_kwargs,
+            features_extractor_class=self.features_extractor_class,
+            features_extractor_kwargs=self.features_extractor_kwargs,
+        )
+        return data
+
+    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        return self._predict(obs, deterministic)
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        return self.actor(observation, deterministic)
+
+    def set_training_mode(self, mode: bool) -> None:
+        self.actor.set_training_mode(mode)
+        self.critic.set_training_mode(mode)
+        self.training = mode
+
+
+MlpPolicy = SQLPolicy
+
+
+class CnnPolicy(SQLPolicy):
+    """:class:`SQLPolicy` with SB3's NatureCNN features extractor (image observations)."""
+
+    def __init__(self, *args: Any, features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN, **kwargs: Any):
+        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+
+
+class MultiInputPolicy(SQLPolicy):
+    """:class:`SQLPolicy` with SB3's CombinedExtractor (dict observations)."""
+
+    def __init__(
+        self, *args: Any, features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor, **kwargs: Any
+    ):
+        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
