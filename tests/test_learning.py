@@ -6,7 +6,7 @@ from stable_baselines3.common.callbacks import EvalCallback, StopTrainingOnRewar
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
-from sb3_maxent import DSPG, SACD
+from sb3_maxent import DSPG, SACD, SQL
 from sb3_maxent.zoo.hyperparams import load_hyperparams
 
 
@@ -92,6 +92,21 @@ def test_dspg_learns_pendulum():
     budget = hyperparams.pop("n_timesteps")
     assert budget == 15_000
     model = DSPG(hyperparams.pop("policy"), "Pendulum-v1", seed=0, **hyperparams)
+    eval_env = Monitor(gym.make("Pendulum-v1"))
+    stop = StopTrainingOnRewardThreshold(reward_threshold=-250, verbose=0)
+    callback = EvalCallback(eval_env, callback_on_new_best=stop, n_eval_episodes=10, eval_freq=2_500, verbose=0)
+    model.learn(budget, callback=callback)
+    assert callback.best_mean_reward >= -250, f"best mean return {callback.best_mean_reward}"
+
+
+@pytest.mark.slow
+def test_sql_learns_pendulum():
+    """From zoo_configs/sql.yml: mean return >= -250 over 10 deterministic episodes within 15k steps,
+    evaluated every 2.5k steps (seed 0 was at -75 from 5k steps when the test was written)."""
+    hyperparams = load_hyperparams("sql", "Pendulum-v1")
+    budget = hyperparams.pop("n_timesteps")
+    assert budget == 15_000
+    model = SQL(hyperparams.pop("policy"), "Pendulum-v1", seed=0, **hyperparams)
     eval_env = Monitor(gym.make("Pendulum-v1"))
     stop = StopTrainingOnRewardThreshold(reward_threshold=-250, verbose=0)
     callback = EvalCallback(eval_env, callback_on_new_best=stop, n_eval_episodes=10, eval_freq=2_500, verbose=0)

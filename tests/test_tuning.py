@@ -30,6 +30,7 @@ CASES = [
     ("sac_ere", "Pendulum-v1", ["learning_starts:50"]),
     ("soft_dqn", "CartPole-v1", ["learning_starts:50"]),
     ("dspg", "Pendulum-v1", ["learning_starts:50"]),
+    ("sql", "Pendulum-v1", ["learning_starts:50"]),
 ]
 
 

@@ -47,8 +47,8 @@ class SQL(MaxEntOffPolicyAlgorithm):
       The sampler has no density, so ``ent_coef="auto"`` is refused.
     - the score of the target is ``grad_a [Q(s, a) / alpha + sum log(1 - a^2 + eps)]``, with the tanh barrier
       of the authors' code.
-    - the target Q-networks are Polyak-averaged (``tau``, SB3's convention); the authors copy them every
-      ``td_target_update_interval`` steps (``tau=1`` with ``target_update_interval`` gives that).
+    - the target Q-networks are Polyak-averaged (``tau``, SB3's convention); the authors copy them every 1000
+      gradient steps (``tau=1, target_update_interval=1000`` gives that).
     - one Q-network by default, as the paper (``policy_kwargs=dict(n_critics=2)`` takes the minimum of two).
     - ``predict(deterministic=True)`` returns ``f(s, 0)``; the sampler has no mode to take.
 

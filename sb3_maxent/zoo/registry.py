@@ -16,6 +16,7 @@ ALGO_CLASSES: dict[str, str] = {
     "sac_ere": "MaxEntSAC",
     "soft_dqn": "SoftDQN",
     "dspg": "DSPG",
+    "sql": "SQL",
 }
 
 

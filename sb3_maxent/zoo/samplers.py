@@ -175,6 +175,26 @@ def sample_dspg_params(trial: optuna.Trial, n_actions: int, n_envs: int, additio
     return convert_hyperparams(convert_dspg_params(trial.params))
 
 
+# -- SQL ----------------------------------------------------------------------------------------------
+def convert_sql_params(params: dict[str, Any]) -> dict[str, Any]:
+    """SQL: common knobs, tau, a constant or annealed temperature (a learned one is refused by SQL), and the
+    particles of the soft value and of SVGD."""
+    entry = {**_convert_common(params), "tau": params["tau"], **_convert_temperature(params)}
+    entry["n_value_particles"] = int(params["n_value_particles"])
+    entry["n_svgd_particles"] = int(params["n_svgd_particles"])
+    return entry
+
+
+def sample_sql_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    # each gradient step evaluates batch_size * (n_value_particles + n_svgd_particles) actions
+    _suggest_common(trial, batch_pows=(5, 8))
+    trial.suggest_float("tau", 1e-3, 0.08, log=True)
+    _suggest_temperature(trial, learned=False)
+    trial.suggest_categorical("n_value_particles", [8, 16, 32])
+    trial.suggest_categorical("n_svgd_particles", [8, 16])
+    return convert_hyperparams(convert_sql_params(trial.params))
+
+
 # -- SoftDQN ------------------------------------------------------------------------------------------
 def convert_soft_dqn_params(params: dict[str, Any]) -> dict[str, Any]:
     """SoftDQN: common knobs, hard target updates every ``target_update_interval`` steps, constant or
@@ -197,6 +217,7 @@ SAMPLERS = {
     "sac_ere": sample_sac_ere_params,
     "soft_dqn": sample_soft_dqn_params,
     "dspg": sample_dspg_params,
+    "sql": sample_sql_params,
 }
 CONVERTERS = {
     "sacd": convert_sacd_params,
@@ -204,4 +225,5 @@ CONVERTERS = {
     "sac_ere": convert_maxent_sac_params,
     "soft_dqn": convert_soft_dqn_params,
     "dspg": convert_dspg_params,
+    "sql": convert_sql_params,
 }
