@@ -85,30 +85,16 @@ def test_maxent_sac_ensemble_solves_pendulum():
 
 
 @pytest.mark.slow
-def test_dspg_learns_pendulum():
-    """From zoo_configs/dspg.yml: mean return >= -250 over 10 deterministic episodes within 15k steps,
-    evaluated every 2.5k steps (seed 0 was at -75 from 7.5k steps when the test was written)."""
-    hyperparams = load_hyperparams("dspg", "Pendulum-v1")
+@pytest.mark.parametrize("algo, model_class, first_pass", [("dspg", DSPG, "7.5k"), ("sql", SQL, "5k")])
+def test_learns_pendulum(algo, model_class, first_pass):
+    """From zoo_configs/<algo>.yml: mean return >= -250 over 10 deterministic episodes within 15k steps,
+    evaluated every 2.5k steps (seed 0 was at about -75 from ``first_pass`` steps when the test was written)."""
+    hyperparams = load_hyperparams(algo, "Pendulum-v1")
     budget = hyperparams.pop("n_timesteps")
     assert budget == 15_000
-    model = DSPG(hyperparams.pop("policy"), "Pendulum-v1", seed=0, **hyperparams)
+    model = model_class(hyperparams.pop("policy"), "Pendulum-v1", seed=0, **hyperparams)
     eval_env = Monitor(gym.make("Pendulum-v1"))
     stop = StopTrainingOnRewardThreshold(reward_threshold=-250, verbose=0)
     callback = EvalCallback(eval_env, callback_on_new_best=stop, n_eval_episodes=10, eval_freq=2_500, verbose=0)
     model.learn(budget, callback=callback)
-    assert callback.best_mean_reward >= -250, f"best mean return {callback.best_mean_reward}"
-
-
-@pytest.mark.slow
-def test_sql_learns_pendulum():
-    """From zoo_configs/sql.yml: mean return >= -250 over 10 deterministic episodes within 15k steps,
-    evaluated every 2.5k steps (seed 0 was at -75 from 5k steps when the test was written)."""
-    hyperparams = load_hyperparams("sql", "Pendulum-v1")
-    budget = hyperparams.pop("n_timesteps")
-    assert budget == 15_000
-    model = SQL(hyperparams.pop("policy"), "Pendulum-v1", seed=0, **hyperparams)
-    eval_env = Monitor(gym.make("Pendulum-v1"))
-    stop = StopTrainingOnRewardThreshold(reward_threshold=-250, verbose=0)
-    callback = EvalCallback(eval_env, callback_on_new_best=stop, n_eval_episodes=10, eval_freq=2_500, verbose=0)
-    model.learn(budget, callback=callback)
-    assert callback.best_mean_reward >= -250, f"best mean return {callback.best_mean_reward}"
+    assert callback.best_mean_reward >= -250, f"best mean return {callback.best_mean_reward} ({first_pass} expected)"

@@ -6,7 +6,7 @@ default:
   policy: MlpPolicy
 
 # measured: seed 0 reached -75 (5 deterministic episodes) at 7.5k steps and held it to 15k;
-# tests/test_learning.py::test_dspg_learns_pendulum asks for >= -250 within 15k steps
+# tests/test_learning.py::test_learns_pendulum[dspg] asks for >= -250 within 15k steps
 Pendulum-v1:
   n_timesteps: 15000
   policy: MlpPolicy

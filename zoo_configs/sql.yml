@@ -6,7 +6,7 @@ default:
   policy: MlpPolicy
 
 # measured: seed 0 reached -75 (5 deterministic episodes) at 5k steps with ent_coef 0.1 (and with 0.5);
-# tests/test_learning.py::test_sql_learns_pendulum asks for >= -250 within 15k steps
+# tests/test_learning.py::test_learns_pendulum[sql] asks for >= -250 within 15k steps
 Pendulum-v1:
   n_timesteps: 15000
   policy: MlpPolicy

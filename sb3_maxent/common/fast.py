@@ -161,3 +161,17 @@ class BatchedContinuousCritic(ContinuousCritic):
 
     def q1_forward(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
         return self.q_values(obs, actions)[:, :1]
+
+
+def critic_q_values(critic: ContinuousCritic, observations: Any, actions: th.Tensor, frozen: bool = False) -> th.Tensor:
+    """All critics of a continuous critic at (s, a), shape (B, n_critics), batched or SB3's.
+
+    :param frozen: record no graph to the critics' parameters, only to ``actions`` (for an actor's loss: SB3
+        computes the critics' weight gradients there too and then discards them)
+    """
+    if isinstance(critic, BatchedContinuousCritic):
+        return critic.q_values(observations, actions, frozen=frozen)
+    if not frozen:
+        return th.cat(critic(observations, actions), dim=1)
+    with frozen_parameters(critic):
+        return th.cat(critic(observations, actions), dim=1)

@@ -25,6 +25,7 @@ from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from sb3_maxent.common.buffers import PrioritizedReplayBufferSamples, ProgressAwareReplayBuffer
 from sb3_maxent.common.entropies import EntropyMeasure, make_entropy_measure
 from sb3_maxent.common.fast import policy_optimizer_kwargs, polyak_update_foreach
+from sb3_maxent.common.losses import critic_loss
 from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
 from sb3_maxent.common.serialization import ModelArchive, ModelLoadError, check_finite_tensors, load_pickle
 from sb3_maxent.common.temperature import Temperature, check_ent_coef
@@ -311,6 +312,18 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         if isinstance(replay_data, PrioritizedReplayBufferSamples):
             priorities = td_errors.abs().mean(dim=1).cpu().numpy()
             self.replay_buffer.update_priorities(replay_data.indices, priorities)  # type: ignore[union-attr]
+
+    def _critic_step(
+        self, current_q_values: th.Tensor, target_q_values: th.Tensor, replay_data: ReplayBufferSamples
+    ) -> th.Tensor:
+        """One optimizer step of the critics on :func:`~sb3_maxent.common.losses.critic_loss` (importance-weighted
+        under prioritized replay, whose priorities it updates from the TD errors); returns the loss."""
+        loss, td_errors = critic_loss(current_q_values, target_q_values, getattr(replay_data, "weights", None))
+        self._update_priorities(replay_data, td_errors)
+        self.critic.optimizer.zero_grad()
+        loss.backward()
+        self.critic.optimizer.step()
+        return loss
 
     def _optimizers(self) -> list[th.optim.Optimizer]:
         """Optimizers whose learning rate follows ``learning_rate`` (the temperature's included, as in SB3)."""

@@ -10,7 +10,7 @@ from stable_baselines3.common.type_aliases import PyTorchObs, ReplayBufferSample
 from stable_baselines3.sac.policies import Actor
 
 from sb3_maxent.common.fast import polyak_update_foreach
-from sb3_maxent.common.losses import critic_loss, soft_policy_gradient_loss, soft_target
+from sb3_maxent.common.losses import soft_policy_gradient_loss, soft_target
 from sb3_maxent.dspg.policies import CnnPolicy, DSPGPolicy, MlpPolicy, MultiInputPolicy
 from sb3_maxent.maxent_sac.maxent_sac import MaxEntSAC
 
@@ -121,11 +121,7 @@ class DSPG(MaxEntSAC):
                 ent_coef,
             )
         current_q_values = self._q_values(self.critic, replay_data.observations, replay_data.actions)
-        loss_critic, td_errors = critic_loss(current_q_values, target_q_values, getattr(replay_data, "weights", None))
-        self._update_priorities(replay_data, td_errors)
-        self.critic.optimizer.zero_grad()
-        loss_critic.backward()
-        self.critic.optimizer.step()
+        loss_critic = self._critic_step(current_q_values, target_q_values, replay_data)
 
         actions, log_prob = self._sampled_log_prob(self.actor, replay_data.observations)
         with th.no_grad():

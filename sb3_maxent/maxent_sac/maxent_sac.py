@@ -16,8 +16,8 @@ from stable_baselines3.sac.policies import Actor, SACPolicy
 
 from sb3_maxent.common.entropies import EntropyMeasure, gaussian_entropy, make_entropy_measure
 from sb3_maxent.common.exploration import oac_shifted_mean, q_upper_bound
-from sb3_maxent.common.fast import BatchedContinuousCritic, frozen_parameters
-from sb3_maxent.common.losses import actor_loss, critic_loss, soft_target
+from sb3_maxent.common.fast import critic_q_values
+from sb3_maxent.common.losses import actor_loss, soft_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
 from sb3_maxent.maxent_sac.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
@@ -275,17 +275,8 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
     def _q_values(
         self, critic: ContinuousCritic, observations: PyTorchObs, actions: th.Tensor, frozen: bool = False
     ) -> th.Tensor:
-        """All critics at (s, a), shape (B, n_critics).
-
-        :param frozen: record no graph to the critics' parameters, only to ``actions`` (for the actor loss:
-            SB3 computes the critics' weight gradients there too and then discards them)
-        """
-        if isinstance(critic, BatchedContinuousCritic):
-            return critic.q_values(observations, actions, frozen=frozen)
-        if not frozen:
-            return th.cat(critic(observations, actions), dim=1)
-        with frozen_parameters(critic):
-            return th.cat(critic(observations, actions), dim=1)
+        """All critics at (s, a), shape (B, n_critics); ``frozen``: no graph to their parameters."""
+        return critic_q_values(critic, observations, actions, frozen)
 
     def _repeat(self, observations: PyTorchObs, times: int | None = None) -> PyTorchObs:
         """The batch stacked ``times`` (default: ``n_entropy_samples``) times, copy j in rows ``j*B .. (j+1)*B``."""
@@ -334,11 +325,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
                 ent_coef,
             )
         current_q_values = self._q_values(self.critic, replay_data.observations, replay_data.actions)
-        loss_critic, td_errors = critic_loss(current_q_values, target_q_values, getattr(replay_data, "weights", None))
-        self._update_priorities(replay_data, td_errors)
-        self.critic.optimizer.zero_grad()
-        loss_critic.backward()
-        self.critic.optimizer.step()
+        loss_critic = self._critic_step(current_q_values, target_q_values, replay_data)
 
         # Actors: against the updated critics; each member's loss reaches only its own parameters (the critics
         # are frozen: their weight gradients, which SB3 computes and discards, are not computed)

@@ -10,7 +10,7 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, ReplayBufferSamples, Schedule
 
-from sb3_maxent.common.losses import critic_loss, discrete_actor_loss, discrete_soft_target
+from sb3_maxent.common.losses import discrete_actor_loss, discrete_soft_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm, check_discrete_action_space
 from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
 from sb3_maxent.sacd.policies import (
@@ -225,11 +225,7 @@ class SACD(MaxEntOffPolicyAlgorithm):
         actions = replay_data.actions.long().view(-1, 1, 1).expand(-1, q_values.shape[1], 1)
         current_q_values = q_values.gather(dim=2, index=actions).squeeze(-1)  # (B, N)
         # importance weights under prioritized replay, else None
-        loss_critic, td_errors = critic_loss(current_q_values, target_q_values, getattr(replay_data, "weights", None))
-        self._update_priorities(replay_data, td_errors)
-        self.critic.optimizer.zero_grad()
-        loss_critic.backward()
-        self.critic.optimizer.step()
+        loss_critic = self._critic_step(current_q_values, target_q_values, replay_data)
 
         # Actors: exact expectation over actions against the updated critics (held fixed)
         with th.no_grad():

@@ -13,8 +13,8 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
 from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, ReplayBufferSamples, Schedule
 
-from sb3_maxent.common.fast import BatchedContinuousCritic, frozen_parameters
-from sb3_maxent.common.losses import critic_loss, importance_sampled_soft_value
+from sb3_maxent.common.fast import critic_q_values
+from sb3_maxent.common.losses import importance_sampled_soft_value
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
 from sb3_maxent.common.svgd import svgd_direction
 from sb3_maxent.maxent_sac.maxent_sac import check_bounded_box_action_space
@@ -179,14 +179,11 @@ class SQL(MaxEntOffPolicyAlgorithm):
         """``-dim(A)``: logged as ``train/target_entropy`` only (the temperature is never learned)."""
         return -float(np.prod(self.action_space.shape))  # type: ignore[arg-type]
 
-    def _q_values(self, critic: ContinuousCritic, observations: PyTorchObs, actions: th.Tensor, frozen: bool = False):
-        """All Q-networks at (s, a), (B, n_critics); ``frozen``: no graph to their parameters."""
-        if isinstance(critic, BatchedContinuousCritic):
-            return critic.q_values(observations, actions, frozen=frozen)
-        if not frozen:
-            return th.cat(critic(observations, actions), dim=1)
-        with frozen_parameters(critic):
-            return th.cat(critic(observations, actions), dim=1)
+    def _q_values(
+        self, critic: ContinuousCritic, observations: PyTorchObs, actions: th.Tensor, frozen: bool = False
+    ) -> th.Tensor:
+        """All Q-networks at (s, a), shape (B, n_critics); ``frozen``: no graph to their parameters."""
+        return critic_q_values(critic, observations, actions, frozen)
 
     def _gradient_step(
         self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float
@@ -212,11 +209,7 @@ class SQL(MaxEntOffPolicyAlgorithm):
             )
             target_q_values = replay_data.rewards + (1.0 - replay_data.dones) * discounts * next_values
         current_q_values = self._q_values(self.critic, replay_data.observations, replay_data.actions)
-        loss_critic, td_errors = critic_loss(current_q_values, target_q_values, getattr(replay_data, "weights", None))
-        self._update_priorities(replay_data, td_errors)
-        self.critic.optimizer.zero_grad()
-        loss_critic.backward()
-        self.critic.optimizer.step()
+        loss_critic = self._critic_step(current_q_values, target_q_values, replay_data)
 
         # Sampler: amortised SVGD towards exp(Q / alpha) with the updated Q-networks
         actions = self.actor.sample(replay_data.observations, self.n_svgd_particles)  # (B, K, D)
