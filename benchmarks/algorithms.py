@@ -7,12 +7,13 @@ Variants: ``sb3_sac`` (SB3's SAC), ``maxent_sac``, ``maxent_sac_oac`` (``explora
 (``n_action_samples=4``) and ``sql`` (``ent_coef=0.1``, its default). All share SB3's SAC defaults except
 the ones below, which keep the particle methods affordable on a 2-core CPU: nets [64, 64], learning rate
 1e-3 and ``learning_starts=1000``. One process, single-threaded, seeds alternating over variants; each run
-ends with 10 deterministic evaluation episodes. Results go to ``<csv-dir>/results_<env>.csv``.
+ends with 10 deterministic evaluation episodes. Results go to ``<csv-dir>/results_<env><tag>.csv``.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +43,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=10_000)
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
     parser.add_argument("--csv-dir", type=Path, default=Path("docs/results/algorithms"))
+    parser.add_argument("--tag", default="", help="suffix of the CSV name, to keep the results of several calls")
     parser.add_argument("--table", type=Path, help="print the table of every CSV in this folder and stop")
     args = parser.parse_args(argv)
     if args.table:
@@ -53,11 +55,12 @@ def main(argv: list[str] | None = None) -> None:
         for seed in args.seeds:
             for name in args.variants:
                 algo_class, extra = VARIANTS[name]
-                hyperparams = {**COMMON, **extra, "n_timesteps": args.steps}
+                # a fresh copy per run: SB3's SAC writes use_sde into the policy_kwargs it is given
+                hyperparams = copy.deepcopy({**COMMON, **extra, "n_timesteps": args.steps})
                 result = run_once(name, algo_class, env_id, hyperparams, seed)
                 results.append(result)
                 print(report(result), flush=True)
-                write_csv(results, args.csv_dir / f"results_{env_id}.csv")
+                write_csv(results, args.csv_dir / f"results_{env_id}{args.tag}.csv")
         print(summary_table(results))
 
 

@@ -27,6 +27,7 @@ import argparse
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -177,7 +178,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--updates", type=int, default=300, help="timed gradient steps alone (throughput)")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--eval-episodes", type=int, default=10)
-    parser.add_argument("--csv", help="write the learning results to this CSV file")
+    parser.add_argument("--csv", type=Path, help="write the learning results to this CSV file")
     args = parser.parse_args(argv)
     th.set_num_threads(args.threads)
     if args.sbx and "sbx_sac" not in args.variants:

@@ -254,7 +254,9 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         elif self.use_sde or self.n_policies > 1 or not isinstance(self._last_obs, np.ndarray):
             return super()._sample_action(learning_starts, action_noise, n_envs)
         else:
-            scaled_action = self._policy_sample(self._last_obs)
+            # SB3 stores scale(unscale(a)): the same float round trip keeps the stored actions bit for bit SB3's
+            unscaled_action = self.policy.unscale_action(self._policy_sample(self._last_obs))
+            scaled_action = self.policy.scale_action(unscaled_action)
         if action_noise is not None:
             scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
         return self.policy.unscale_action(scaled_action), scaled_action
