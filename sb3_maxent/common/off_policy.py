@@ -332,14 +332,22 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             optimizers.append(self.temperature.optimizer)
         return optimizers
 
+    def _target_networks(self) -> list[tuple[th.nn.Module, th.nn.Module]]:
+        """(network, its target) pairs that :meth:`_update_target_networks` averages: the critics; DSPG adds
+        its target policy."""
+        return [(self.critic, self.critic_target)]
+
     def _update_target_networks(self) -> None:
-        """Polyak update ``critic_target <- tau critic + (1 - tau) critic_target`` on schedule.
+        """Polyak update ``target <- tau net + (1 - tau) target`` of every :meth:`_target_networks` pair on schedule.
 
         Call once per gradient step, *after* incrementing ``self._n_updates``. ``tau=1`` with
         ``target_update_interval=N`` gives hard updates every N gradient steps.
         """
         if self._n_updates % self.target_update_interval == 0:
-            polyak_update_foreach(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+            pairs = self._target_networks()
+            params = [param for network, _ in pairs for param in network.parameters()]
+            target_params = [param for _, target in pairs for param in target.parameters()]
+            polyak_update_foreach(params, target_params, self.tau)
             # Running statistics (batch norm) are copied, not averaged (SB3 issue #996).
             polyak_update_foreach(self._batch_norm_stats, self._batch_norm_stats_target, 1.0)
 

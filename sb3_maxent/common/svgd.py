@@ -1,7 +1,7 @@
 """Stein variational gradient descent (Liu & Wang 2016, arXiv 1608.04471) for SQL's amortised sampler.
 
 Shapes: ``B`` states, ``Kx`` fixed particles and ``Ky`` updated particles per state, ``D`` action dimensions.
-``tests/test_svgd.py`` checks the kernel's gradient by finite differences and the direction against a
+``tests/test_sql.py`` checks the kernel's gradient by finite differences and the direction against a
 direct double loop.
 """
 

@@ -9,7 +9,6 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import PyTorchObs, ReplayBufferSamples
 from stable_baselines3.sac.policies import Actor
 
-from sb3_maxent.common.fast import polyak_update_foreach
 from sb3_maxent.common.losses import soft_policy_gradient_loss, soft_target
 from sb3_maxent.dspg.policies import CnnPolicy, DSPGPolicy, MlpPolicy, MultiInputPolicy
 from sb3_maxent.maxent_sac.maxent_sac import MaxEntSAC
@@ -84,11 +83,9 @@ class DSPG(MaxEntSAC):
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "actor_target"]
 
-    def _update_target_networks(self) -> None:
+    def _target_networks(self) -> list[tuple[th.nn.Module, th.nn.Module]]:
         """The target critics and the target policy, on the same schedule and with the same ``tau``."""
-        if self._n_updates % self.target_update_interval == 0:
-            polyak_update_foreach(self.actor.parameters(), self.actor_target.parameters(), self.tau)
-        super()._update_target_networks()
+        return [*super()._target_networks(), (self.actor, self.actor_target)]
 
     def _sampled_log_prob(self, actor: Actor, observations: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         """``n_action_samples`` actions per state drawn without gradient, and their log-densities with gradient.

@@ -179,12 +179,6 @@ class SQL(MaxEntOffPolicyAlgorithm):
         """``-dim(A)``: logged as ``train/target_entropy`` only (the temperature is never learned)."""
         return -float(np.prod(self.action_space.shape))  # type: ignore[arg-type]
 
-    def _q_values(
-        self, critic: ContinuousCritic, observations: PyTorchObs, actions: th.Tensor, frozen: bool = False
-    ) -> th.Tensor:
-        """All Q-networks at (s, a), shape (B, n_critics); ``frozen``: no graph to their parameters."""
-        return critic_q_values(critic, observations, actions, frozen)
-
     def _gradient_step(
         self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float
     ) -> tuple[None, dict[str, float]]:
@@ -194,7 +188,7 @@ class SQL(MaxEntOffPolicyAlgorithm):
         with th.no_grad():
             proposal = th.rand(batch_size, self.n_value_particles, action_dim, device=self.device) * 2.0 - 1.0
             next_q_values = (
-                self._q_values(
+                critic_q_values(
                     self.critic_target,
                     _tile(replay_data.next_observations, self.n_value_particles),
                     proposal.reshape(-1, action_dim),
@@ -208,7 +202,7 @@ class SQL(MaxEntOffPolicyAlgorithm):
                 log_proposal=-action_dim * math.log(2.0),
             )
             target_q_values = replay_data.rewards + (1.0 - replay_data.dones) * discounts * next_values
-        current_q_values = self._q_values(self.critic, replay_data.observations, replay_data.actions)
+        current_q_values = critic_q_values(self.critic, replay_data.observations, replay_data.actions)
         loss_critic = self._critic_step(current_q_values, target_q_values, replay_data)
 
         # Sampler: amortised SVGD towards exp(Q / alpha) with the updated Q-networks
@@ -217,7 +211,7 @@ class SQL(MaxEntOffPolicyAlgorithm):
         fixed = actions[:, :n_fixed].detach().requires_grad_(True)
         updated = actions[:, n_fixed:]
         q_fixed = (
-            self._q_values(
+            critic_q_values(
                 self.critic, _tile(replay_data.observations, n_fixed), fixed.reshape(-1, action_dim), frozen=True
             )
             .min(dim=1)
