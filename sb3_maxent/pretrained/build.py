@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import shlex
 import shutil
 import sys
 import tempfile
@@ -119,7 +120,7 @@ def build(
         "model": model_name,
         "sha256": pretrained.sha256(folder / model_name),
         "seed": seed,
-        "command": "sb3-maxent " + " ".join(command),
+        "command": "sb3-maxent " + shlex.join(command),  # quoted: pastes into a shell as it is
         "eval_episodes": eval_episodes,
         "eval_seed": eval_seed,
         "versions": _versions(),
