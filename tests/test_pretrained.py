@@ -76,3 +76,22 @@ def test_build_writes_an_agent_that_meets_its_own_index(tmp_path, monkeypatch):
     }
     mean, _ = pretrained.evaluate("sacd", "CartPole-v1")
     assert abs(mean - info["expected_return"]) <= info["tolerance"]
+
+
+@pytest.mark.parametrize("algo, env_id", AGENTS)
+def test_recorded_command_pastes_into_a_shell(algo, env_id):
+    """command.txt is quoted for a shell: split the way a shell splits it, it parses as the train command."""
+    import shlex
+
+    from sb3_maxent.cli import make_parser
+
+    command = (pretrained.agent_folder(algo, env_id) / "command.txt").read_text().strip()
+    assert command == pretrained.entry(algo, env_id)["command"]
+    argv = shlex.split(command)
+    # a shell reads ( ) ; | & < > outside quotes as operators, not as part of a word
+    lexer = shlex.shlex(command, posix=True, punctuation_chars=True)
+    lexer.whitespace_split = True
+    assert list(lexer) == argv, "an unquoted shell operator in the command"
+    assert argv[0] == "sb3-maxent"
+    args = make_parser().parse_args(argv[1:])
+    assert (args.algo, args.env) == (algo, env_id)
