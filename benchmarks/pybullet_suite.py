@@ -26,7 +26,7 @@ deterministic episodes every ``--eval-freq`` steps and at the end; the final ret
 evaluation, the AUC the mean of all of them. env-steps/s is the training process's CPU time
 (``time.process_time``, one torch thread) without the evaluations, so runs of two workers sharing a
 machine stay comparable. Each finished run is appended to
-``<out>/runs_w<worker>.csv``; a restarted worker skips the runs already there.
+``<out>/runs_w<worker><tag>.csv``; a restarted worker skips the runs already there.
 """
 
 from __future__ import annotations
@@ -181,12 +181,13 @@ def jobs(args: argparse.Namespace) -> list[tuple[str, str, int]]:
         for seed in args.seeds:
             for env_id in args.envs:
                 for variant in GROUPS[group]:
-                    order.append((variant, env_id, seed))
+                    if not args.variants or variant in args.variants:
+                        order.append((variant, env_id, seed))
     return order
 
 
 def cmd_run(args: argparse.Namespace) -> None:
-    out = args.out / f"runs_w{args.worker}.csv"
+    out = args.out / f"runs_w{args.worker}{args.tag}.csv"
     done = {(r["variant"], r["env_id"], r["seed"], r["n_timesteps"]) for r in read_runs(args.out)}
     todo = [job for i, job in enumerate(jobs(args)) if i % args.workers == args.worker]
     args.out.mkdir(parents=True, exist_ok=True)
@@ -279,6 +280,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("mode", choices=["run", "table", "plot"])
     parser.add_argument("--groups", nargs="+", default=list(GROUPS), choices=list(GROUPS))
     parser.add_argument("--envs", nargs="+", default=TASKS)
+    parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), help="only these (default: all)")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--eval-freq", type=int, default=5000)
@@ -287,15 +289,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--out", type=Path, default=Path("docs/results/pybullet_suite"))
     parser.add_argument("--plots", type=Path, default=Path("docs/_static"))
+    parser.add_argument("--tag", default="", help="suffix of this worker's CSV, for a run beside others")
     args = parser.parse_args(argv)
     if not 0 <= args.worker < args.workers:
         parser.error(f"--worker must be in [0, {args.workers}), got {args.worker}")
     if args.mode == "run":
         cmd_run(args)
-    elif args.mode == "table":
-        print(tables(read_runs(args.out), args.groups))
+        return
+    # tables and plots of the runs of --seeds on --envs (by default seeds 0-2 on every task)
+    runs = [r for r in read_runs(args.out) if r["seed"] in args.seeds and r["env_id"] in args.envs]
+    if args.mode == "table":
+        print(tables(runs, args.groups))
     else:
-        for path in plot(read_runs(args.out), args.groups, args.plots):
+        for path in plot(runs, args.groups, args.plots):
             print(path)
 
 
