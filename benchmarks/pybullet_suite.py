@@ -252,8 +252,10 @@ def plot(runs: list[dict[str, Any]], groups: list[str], folder: Path) -> list[Pa
     paths = []
     for group in groups:
         names = [*BASELINES, *(n for n in GROUPS[group] if n not in BASELINES)]
-        fig, axes = plt.subplots(1, len(TASKS), figsize=(4 * len(TASKS), 3.2))
-        for ax, env_id in zip(axes, TASKS, strict=True):
+        tasks = [env_id for env_id in TASKS if any(r["env_id"] == env_id for r in runs)]
+        fig, axes = plt.subplots(1, len(tasks), figsize=(4 * len(tasks), 3.2), squeeze=False)
+        axes = axes[0]
+        for ax, env_id in zip(axes, tasks, strict=True):
             for name in names:
                 curves = [r for r in runs if r["env_id"] == env_id and r["variant"] == name]
                 if not curves:
