@@ -209,6 +209,11 @@ def cmd_run(args: argparse.Namespace) -> None:
         )
 
 
+def _rows_of(group: str) -> list[str]:
+    """The variants a group's table and plot show: the baselines first, then the group's own."""
+    return [*BASELINES, *(name for name in GROUPS[group] if name not in BASELINES)]
+
+
 def _mean_std(values: list[float]) -> str:
     return f"{np.mean(values):.1f} ± {np.std(values):.1f}"
 
@@ -218,7 +223,7 @@ def tables(runs: list[dict[str, Any]], groups: list[str]) -> str:
     the steps/s relative to MaxEntSAC uniform on the same task (ratio of medians)."""
     out = []
     for group in groups:
-        names = [*BASELINES, *(n for n in GROUPS[group] if n not in BASELINES)]
+        names = _rows_of(group)
         rows = [
             f"**{group}**",
             "",
@@ -250,9 +255,9 @@ def plot(runs: list[dict[str, Any]], groups: list[str], folder: Path) -> list[Pa
     import matplotlib.pyplot as plt
 
     paths = []
+    tasks = [env_id for env_id in TASKS if any(r["env_id"] == env_id for r in runs)]
     for group in groups:
-        names = [*BASELINES, *(n for n in GROUPS[group] if n not in BASELINES)]
-        tasks = [env_id for env_id in TASKS if any(r["env_id"] == env_id for r in runs)]
+        names = _rows_of(group)
         fig, axes = plt.subplots(1, len(tasks), figsize=(4 * len(tasks), 3.2), squeeze=False)
         axes = axes[0]
         for ax, env_id in zip(axes, tasks, strict=True):
