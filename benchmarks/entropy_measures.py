@@ -43,6 +43,14 @@ VARIANTS: dict[str, dict[str, Any]] = {
 }
 
 
+def csv_name(envs: list[str], seeds: list[int], variants: list[str]) -> str:
+    """One file per invocation; a subset of the variants is named too, so parallel processes never share a file."""
+    parts = ["results", *envs, *map(str, seeds)]
+    if set(variants) != {*VARIANTS, "sb3_sac"}:
+        parts += variants
+    return "_".join(parts) + ".csv"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--envs", nargs="+", default=["CartPole-v1", "Acrobot-v1"])
@@ -77,7 +85,7 @@ def main() -> None:
                 result = run_once(name, cls, env_id, hyperparams, seed)
                 results.append(result)
                 print(report(result), flush=True)
-                write_csv(results, args.out / f"results_{'_'.join(args.envs)}_{'_'.join(map(str, args.seeds))}.csv")
+                write_csv(results, args.out / csv_name(args.envs, args.seeds, args.variants))
     print(summary_table(results))
 
 
