@@ -38,14 +38,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import torch as th
 from stable_baselines3 import SAC
-from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.monitor import Monitor
 
+from benchmarks.common import CurveEvaluator, plot_curves
 from sb3_maxent import DSPG, SQL, EREReplayBuffer, MaxEntSAC, PrioritizedEREReplayBuffer, PrioritizedReplayBuffer
 from sb3_maxent.envs import register_env_package
 
@@ -108,39 +105,13 @@ FIELDS = [
 ]
 
 
-class _Evaluator(BaseCallback):
-    """Deterministic evaluation every ``eval_freq`` steps; its CPU and wall time are kept apart."""
-
-    def __init__(self, env_id: str, seed: int, eval_freq: int, n_episodes: int):
-        super().__init__()
-        self.eval_env = Monitor(gym.make(env_id))
-        self.eval_env.reset(seed=10_000 + seed)
-        self.eval_freq, self.n_episodes = eval_freq, n_episodes
-        self.steps: list[int] = []
-        self.returns: list[float] = []
-        self.cpu_seconds = self.wall_seconds = 0.0
-
-    def evaluate(self) -> None:
-        cpu, wall = time.process_time(), time.perf_counter()
-        mean, _ = evaluate_policy(self.model, self.eval_env, n_eval_episodes=self.n_episodes, deterministic=True)
-        self.steps.append(self.num_timesteps)
-        self.returns.append(float(mean))
-        self.cpu_seconds += time.process_time() - cpu
-        self.wall_seconds += time.perf_counter() - wall
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps % self.eval_freq == 0:
-            self.evaluate()
-        return True
-
-
 def run_one(variant: str, env_id: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     th.set_num_threads(1)
     algo_class, extra = VARIANTS[variant]
     # a fresh copy per run: SB3's SAC writes use_sde into the policy_kwargs it is given
     kwargs = copy.deepcopy({**COMMON, **extra})
     model = algo_class("MlpPolicy", env_id, seed=seed, verbose=0, **kwargs)
-    evaluator = _Evaluator(env_id, seed, args.eval_freq, args.eval_episodes)
+    evaluator = CurveEvaluator(env_id, seed, args.eval_freq, args.eval_episodes)
     cpu, wall = time.process_time(), time.perf_counter()
     model.learn(args.steps, callback=evaluator)
     cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
@@ -249,36 +220,24 @@ def tables(runs: list[dict[str, Any]], groups: list[str]) -> str:
 
 def plot(runs: list[dict[str, Any]], groups: list[str], folder: Path) -> list[Path]:
     """Per group, one panel per task: mean evaluation return over seeds, shaded from min to max."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    paths = []
     tasks = [env_id for env_id in TASKS if any(r["env_id"] == env_id for r in runs)]
+    paths = []
     for group in groups:
-        names = _rows_of(group)
-        fig, axes = plt.subplots(1, len(tasks), figsize=(4 * len(tasks), 3.2), squeeze=False)
-        axes = axes[0]
-        for ax, env_id in zip(axes, tasks, strict=True):
-            for name in names:
-                curves = [r for r in runs if r["env_id"] == env_id and r["variant"] == name]
-                if not curves:
-                    continue
-                length = min(len(r["eval_returns"]) for r in curves)
-                steps = np.array(curves[0]["eval_steps"][:length])
-                returns = np.array([r["eval_returns"][:length] for r in curves])
-                ax.plot(steps, returns.mean(0), label=f"{name} ({len(curves)})")
-                ax.fill_between(steps, returns.min(0), returns.max(0), alpha=0.15)
-            ax.set_title(env_id.replace("BulletEnv-v0", ""))
-            ax.set_xlabel("env steps")
-        axes[0].set_ylabel("evaluation return")
-        axes[-1].legend(fontsize=7)
-        fig.tight_layout()
-        path = folder / f"pybullet_{group}.png"
-        fig.savefig(path, dpi=80)
-        plt.close(fig)
-        paths.append(path)
+        panels = {
+            env_id.replace("BulletEnv-v0", ""): {
+                name: curves
+                for name in _rows_of(group)
+                if (
+                    curves := [
+                        (r["eval_steps"], r["eval_returns"])
+                        for r in runs
+                        if r["env_id"] == env_id and r["variant"] == name
+                    ]
+                )
+            }
+            for env_id in tasks
+        }
+        paths.append(plot_curves(panels, folder / f"pybullet_{group}.png"))
     return paths
 
 
