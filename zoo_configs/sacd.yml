@@ -21,17 +21,22 @@ CartPole-v1:
   <<: *sacd_defaults
   n_timesteps: !!float 5e4
 
+# measured: with 1-step targets SACD stays at the -500 time limit here (docs/modules/sacd.md); 3-step
+# returns reach -78 over 10 deterministic episodes at 100k steps (seed 0)
 Acrobot-v1:
   <<: *sacd_defaults
   n_timesteps: !!float 1e5
   buffer_size: 50000
+  n_steps: 3
 
+# measured (seed 0, 200k steps, 10 deterministic episodes): -1.2 with 1-step targets, 259.4 with 3-step returns
 LunarLander-v3:
   <<: *sacd_defaults
   n_timesteps: !!float 2e5
   learning_rate: !!float 5e-4
   learning_starts: 5000
   policy_kwargs: {net_arch: [128, 128]}
+  n_steps: 3
 
 MountainCar-v0:
   <<: *sacd_defaults
