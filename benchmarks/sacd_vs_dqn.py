@@ -3,7 +3,8 @@
     python -m benchmarks.sacd_vs_dqn                        # the full table (about 2 hours on 1 core)
     python -m benchmarks.sacd_vs_dqn --envs CartPole-v1 --seeds 0
     python -m benchmarks.sacd_vs_dqn --table                # the table of every CSV written so far
-    python -m benchmarks.sacd_vs_dqn --plot docs/_static/discrete.png   # learning curves of those CSVs
+    python -m benchmarks.sacd_vs_dqn --envs CartPole-v1 Acrobot-v1 --algos SACD SoftDQN DQN \
+        --plot docs/_static/discrete_sacd_softdqn_dqn.png   # learning curves of those CSVs
 
 SACD uses ``zoo_configs/sacd.yml``, SoftDQN ``zoo_configs/soft_dqn.yml`` (``--algos SoftDQN``), DQN uses
 rl_zoo3's tuned ``dqn.yml``; all run for the budget

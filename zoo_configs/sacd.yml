@@ -21,8 +21,8 @@ CartPole-v1:
   <<: *sacd_defaults
   n_timesteps: !!float 5e4
 
-# measured (100k steps, 10 deterministic episodes, docs/modules/sacd.md): with 1-step targets seeds 0-2 stay
-# at or near the -500 time limit; with 3-step returns seed 0 reaches -78 (the shipped agent), seeds 1-2 stay at -500
+# measured (100k steps, 10 deterministic episodes, docs/modules/sacd.md): with 1-step targets seeds 0-2 end at
+# or near the -500 time limit; with 3-step returns seed 0 reaches -76 (the shipped agent), seeds 1-2 stay at -500
 Acrobot-v1:
   <<: *sacd_defaults
   n_timesteps: !!float 1e5
