@@ -223,20 +223,16 @@ def plot(runs: list[dict[str, Any]], groups: list[str], folder: Path) -> list[Pa
     tasks = [env_id for env_id in TASKS if any(r["env_id"] == env_id for r in runs)]
     paths = []
     for group in groups:
-        panels = {
-            env_id.replace("BulletEnv-v0", ""): {
-                name: curves
-                for name in _rows_of(group)
-                if (
-                    curves := [
-                        (r["eval_steps"], r["eval_returns"])
-                        for r in runs
-                        if r["env_id"] == env_id and r["variant"] == name
-                    ]
-                )
-            }
-            for env_id in tasks
-        }
+        # task -> variant -> each run's (eval steps, eval returns)
+        panels: dict[str, dict[str, list[tuple[list[int], list[float]]]]] = {}
+        for env_id in tasks:
+            lines = panels.setdefault(env_id.replace("BulletEnv-v0", ""), {})
+            for name in _rows_of(group):
+                curves = [
+                    (r["eval_steps"], r["eval_returns"]) for r in runs if r["env_id"] == env_id and r["variant"] == name
+                ]
+                if curves:
+                    lines[name] = curves
         paths.append(plot_curves(panels, folder / f"pybullet_{group}.png"))
     return paths
 
