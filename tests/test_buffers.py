@@ -7,7 +7,7 @@ from gymnasium import spaces
 from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 
 from sb3_maxent import SACD, EREReplayBuffer, MaxEntSAC, PrioritizedEREReplayBuffer, PrioritizedReplayBuffer
-from sb3_maxent.common.buffers import SumTree
+from sb3_maxent.common.buffers import SumTree, ere_window
 
 OBS = spaces.Box(-np.inf, np.inf, (1,), np.float32)
 ACT = spaces.Box(-1, 1, (1,), np.float32)
@@ -48,10 +48,10 @@ def test_sum_tree_matches_cumsum():
 
 # --- ERE ---------------------------------------------------------------------------------------------------
 def test_ere_window_formula_and_sampling():
-    buffer = EREReplayBuffer(20_000, OBS, ACT, device="cpu", eta0=0.994, c_min=500, period=1000)
+    buffer = EREReplayBuffer(10_000, OBS, ACT, device="cpu", eta0=0.994, c_min=500, period=1000)
     fill(buffer, 10_000)
     n = 10_000
-    # c_k = max(N eta^(k 1000 / K), c_min), K = 1000
+    # c_k = max(N eta^(k 1000 / K), c_min), K = 1000, N the capacity (here also the number stored)
     assert buffer.window(1, 1000) == int(n * 0.994**1)
     assert buffer.window(100, 1000) == int(n * 0.994**100)
     assert buffer.window(1000, 1000) == 500  # N eta^1000 = 24 < c_min
@@ -71,11 +71,29 @@ def test_ere_window_formula_and_sampling():
 
 
 def test_ere_uses_the_whole_window():
-    buffer = EREReplayBuffer(2000, OBS, ACT, device="cpu", c_min=100, period=1000)
+    buffer = EREReplayBuffer(1000, OBS, ACT, device="cpu", c_min=100, period=1000)
     fill(buffer, 1000)
     np.random.seed(1)
     ids = sampled_ids(buffer.sample(1000))  # k = 1: window int(1000 * 0.994) = 994
     assert ids.min() < 100 and ids.max() == 999
+
+
+def test_ere_window_is_relative_to_capacity():
+    """N is the buffer's capacity (the paper and the authors' replay_size), the window clipped to what is stored."""
+    # hand-computed: N = 1M, eta = 0.994, K = 1000
+    assert ere_window(1_000_000, 100_000, 0.994, 1, 1000, 5000) == 100_000  # 994,000 clipped to the 100k stored
+    assert ere_window(1_000_000, 100_000, 0.994, 500, 1000, 5000) == int(1_000_000 * 0.994**500)  # 49,563
+    assert ere_window(1_000_000, 100_000, 0.994, 1000, 1000, 5000) == 5000  # 2,430 raised to c_min
+    # the mean window over a sweep at step 100k of 1M (eta = 0.994 + 0.006 * 0.1 = 0.9946) with a 1M buffer:
+    # the authors' 60.1k transitions; N = stored, the package's old reading, gave 19.7k
+    mean = np.mean([ere_window(1_000_000, 100_000, 0.9946, k, 1000, 5000) for k in range(1, 1001)])
+    assert mean == pytest.approx(60_100, rel=0.005)
+    stored_mean = np.mean([ere_window(100_000, 100_000, 0.9946, k, 1000, 5000) for k in range(1, 1001)])
+    assert stored_mean == pytest.approx(19_700, rel=0.01)
+    buffer = EREReplayBuffer(10_000, OBS, ACT, device="cpu", c_min=50, period=1000)
+    fill(buffer, 2000)
+    assert buffer.window(1, 1000) == 2000  # int(10,000 * 0.994) = 9,940, clipped to the 2,000 stored
+    assert buffer.window(300, 1000) == int(10_000 * 0.994**300)  # 1,641: relative to the capacity, not to 2,000
 
 
 def test_ere_wrap_around_and_timeouts():
@@ -104,7 +122,8 @@ def test_ere_counts_transitions_with_several_envs():
     assert buffer.buffer_size == 1000  # SB3 counts buffer_size in transitions and stores rows of n_envs
     fill(buffer, 500)  # 2000 transitions
     assert buffer.n_transitions() == 2000
-    assert buffer.window(1, 1000) == int(2000 * 0.994)
+    assert buffer.window(1, 1000) == 2000  # int(4000 * 0.994) = 3976 transitions, clipped to the 2000 stored
+    assert buffer.window(200, 1000) == int(4000 * 0.994**200)
     buffer.k = 999
     np.random.seed(3)
     ids = sampled_ids(buffer.sample(4000))

@@ -24,6 +24,37 @@ def test_soft_policy_gradient_loss_by_hand():
     assert th.allclose(log_prob.grad, th.tensor([[-1.0, -0.75]]))
 
 
+def test_summed_objective_and_baseline_by_hand():
+    # the case above: weights [2, 1.5]; summed L = -(2 * -1 + 1.5 * -2) = 5, dL/dlog pi = -w = [-2, -1.5]
+    log_prob = th.tensor([[-1.0, -2.0]], requires_grad=True)
+    q_values = th.tensor([[[3.0, 2.0], [1.0, 5.0]]])
+    loss = soft_policy_gradient_loss(log_prob, q_values, 0.5, reduction="sum")
+    assert loss.item() == pytest.approx(5.0)
+    loss.backward()
+    assert th.allclose(log_prob.grad, th.tensor([[-2.0, -1.5]]))
+    # M = 2 samples of one state, alpha = 0: weights min Q = [4, 2], baseline 3 -> [1, -1]
+    log_prob = th.tensor([[-1.0], [-3.0]], requires_grad=True)
+    q_values = th.tensor([[[4.0]], [[2.0]]])
+    loss = soft_policy_gradient_loss(log_prob, q_values, 0.0, baseline=True)
+    assert loss.item() == pytest.approx(-(1.0 * -1.0 + -1.0 * -3.0) / 2)  # -mean([-1, 3]) = -1
+    loss.backward()
+    assert th.allclose(log_prob.grad, th.tensor([[-0.5], [0.5]]))
+    with pytest.raises(ValueError, match="reduction"):
+        soft_policy_gradient_loss(log_prob, q_values, 0.0, reduction="max")
+
+
+def test_dspg_clips_the_summed_objective_like_the_authors():
+    """The authors clip the gradient of the objective summed over M*B samples: M*B times the mean's norm."""
+    grad_norms = {}
+    for clip_objective in ("sum", "mean"):
+        model = DSPG("MlpPolicy", "Pendulum-v1", seed=0, n_action_samples=4, clip_objective=clip_objective, **SMALL)
+        model.learn(SMALL["learning_starts"] + 1)
+        grad_norms[clip_objective] = model.logger.name_to_value["train/grad_norm"]
+    # one gradient step from the same seed and data: the norms before clipping differ by M * B = 4 * 16
+    assert grad_norms["sum"] == pytest.approx(64 * grad_norms["mean"], rel=1e-3)
+    assert DSPG("MlpPolicy", "Pendulum-v1", **SMALL).clip_objective == "sum"
+
+
 def test_soft_policy_gradient_is_the_gradient_of_the_objective():
     """For pi = N(mu, sigma^2) and Q(a) = -a^2: J = -(mu^2 + sigma^2) + alpha (log sigma + log(2 pi e) / 2),
     so dJ/dmu = -2 mu and dJ/dlog sigma = -2 sigma^2 + alpha. Minus the loss's gradient over 400k samples
@@ -91,6 +122,7 @@ def test_dspg_save_load_keeps_the_target_policy(tmp_path):
         (dict(max_grad_norm=0.0), "max_grad_norm"),
         (dict(n_action_samples=0), "n_action_samples"),
         (dict(n_entropy_samples=4), "n_action_samples"),
+        (dict(clip_objective="max"), "clip_objective"),
     ],
 )
 def test_dspg_refuses_what_it_does_not_support(kwargs, match):

@@ -59,3 +59,29 @@ def test_policy_temperature_follows_the_annealing():
 def test_refused_temperatures(ent_coef, message):
     with pytest.raises(ValueError, match=message):
         SoftDQN("MlpPolicy", "CartPole-v1", ent_coef=ent_coef)
+
+
+def test_policy_saved_alone_keeps_its_temperature(tmp_path):
+    """alpha is part of the policy's state: a policy saved alone samples at the temperature it was trained with."""
+    model = SoftDQN("MlpPolicy", "CartPole-v1", ent_coef=0.05, seed=0, **SMALL)
+    model.learn(60)
+    assert model.policy.temperature == pytest.approx(0.05)
+    with th.no_grad():  # Q(s, .) = (0, 0.1) everywhere: softmax at alpha 0.05 gives P(1) = 0.881, at alpha 1 0.525
+        last = model.q_net.q_net[-1]
+        last.weight.zero_()
+        last.bias.copy_(th.tensor([0.0, 0.1]))
+    observation = np.zeros(4, dtype=np.float32)
+
+    def frequency(policy):
+        th.manual_seed(0)
+        return np.mean([policy.predict(observation, deterministic=False)[0] == 1 for _ in range(2000)])
+
+    before = frequency(model.policy)
+    assert before == pytest.approx(1 / (1 + math.exp(-2.0)), abs=0.03)
+    model.policy.save(tmp_path / "policy.pth")
+    loaded = type(model.policy).load(tmp_path / "policy.pth")
+    assert loaded.temperature == pytest.approx(0.05)
+    assert frequency(loaded) == pytest.approx(before, abs=0.03)
+    # and a whole model round trip keeps it too
+    model.save(tmp_path / "model.zip")
+    assert SoftDQN.load(tmp_path / "model.zip").policy.temperature == pytest.approx(0.05)

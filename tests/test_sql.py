@@ -10,6 +10,8 @@ from stable_baselines3.common.env_util import make_vec_env
 from sb3_maxent import SQL
 from sb3_maxent.common.losses import importance_sampled_soft_value
 from sb3_maxent.common.svgd import MIN_BANDWIDTH, median_bandwidth, rbf_kernel, svgd_direction
+from sb3_maxent.sql import sql as sql_module
+from sb3_maxent.sql.sql import svgd_particle_split
 
 SMALL = dict(buffer_size=500, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 
@@ -127,14 +129,36 @@ def test_sql_same_seed_same_run():
     [
         (dict(ent_coef="auto"), "no density"),
         (dict(ent_coef="auto_0.1"), "no density"),
-        (dict(n_svgd_particles=3), "at least 2 fixed"),
-        (dict(kernel_update_ratio=1.0), "at least 2 fixed"),
+        (dict(n_svgd_particles=2), "at least 2 fixed"),
+        (dict(kernel_update_ratio=0.99), "at least 2 fixed"),
+        (dict(kernel_update_ratio=0.05), "0 updated"),
         (dict(n_value_particles=0), "n_value_particles"),
     ],
 )
 def test_sql_refuses_bad_settings(kwargs, match):
     with pytest.raises(ValueError, match=match):
         SQL("MlpPolicy", "Pendulum-v1", **kwargs)
+
+
+def test_kernel_update_ratio_is_the_fraction_updated():
+    """The authors' meaning (softqlearning, algorithms/sql.py): int(K * ratio) particles move, the rest are fixed."""
+    assert svgd_particle_split(16, 0.5) == (8, 8)
+    assert svgd_particle_split(16, 0.25) == (12, 4)
+    assert svgd_particle_split(10, 0.75) == (3, 7)
+    model = SQL("MlpPolicy", "Pendulum-v1", n_svgd_particles=16, kernel_update_ratio=0.25, **SMALL)
+    seen = {}
+    original = sql_module.svgd_direction
+
+    def spy(fixed, grad_log_p, updated):
+        seen["fixed"], seen["updated"] = fixed.shape[1], updated.shape[1]
+        return original(fixed, grad_log_p, updated)
+
+    sql_module.svgd_direction = spy
+    try:
+        model.learn(SMALL["learning_starts"] + 2)
+    finally:
+        sql_module.svgd_direction = original
+    assert seen == {"fixed": 12, "updated": 4}
 
 
 def test_sql_refuses_discrete_actions():

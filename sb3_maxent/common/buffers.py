@@ -92,6 +92,22 @@ class ProgressAwareReplayBuffer(ReplayBuffer):
         ]
 
 
+def ere_window(capacity: int, stored: int, eta: float, k: int, sweep_length: int, c_min: int) -> int:
+    """ERE's window ``c_k = max(N * eta ** (k * 1000 / K), c_min)`` clipped to ``stored`` (Wang & Ross 2019,
+    arXiv 1906.04009, section 3), with N the buffer's capacity, as in the paper and the authors' code.
+
+    :param capacity: N, transitions the buffer can hold
+    :param stored: transitions stored now
+    :param eta: the current eta
+    :param k: the update's index in its sweep, 1..K
+    :param sweep_length: K
+    :param c_min: the smallest window
+    :return: the number of most recent transitions to sample from
+    """
+    c_k = max(int(capacity * eta ** (k * 1000.0 / sweep_length)), c_min)
+    return min(c_k, stored)
+
+
 class EREReplayBuffer(ProgressAwareReplayBuffer):
     """Emphasize recent experience (Wang & Ross 2019, https://arxiv.org/abs/1906.04009).
 
@@ -99,8 +115,9 @@ class EREReplayBuffer(ProgressAwareReplayBuffer):
 
     ``c_k = max(N * eta ** (k * 1000 / K), c_min)``
 
-    transitions, N the number stored, eta annealed linearly from ``eta0`` to 1 over training. k counts
-    ``sample()`` calls:
+    transitions, then clipped to what is stored. N is the buffer's capacity in transitions (the paper's "max
+    size of the buffer", ``replay_size`` in the authors' code, github.com/watchernyu/spinningup-drl-prototyping),
+    and eta is annealed linearly from ``eta0`` to 1 over training. k counts ``sample()`` calls:
 
     - ``period=1000`` (an int K, the default): k runs 1..K over K consecutive updates *across*
       ``train()`` calls, so SB3's usual ``train_freq=1, gradient_steps=1`` sweeps the window like one
@@ -157,9 +174,7 @@ class EREReplayBuffer(ProgressAwareReplayBuffer):
 
     def window(self, k: int, sweep_length: int) -> int:
         """``c_k``, in transitions, for the k-th of ``sweep_length`` updates (never more than stored)."""
-        n = self.n_transitions()
-        c_k = max(int(n * self.eta ** (k * 1000.0 / sweep_length)), self.c_min)
-        return min(c_k, n)
+        return ere_window(self.buffer_size * self.n_envs, self.n_transitions(), self.eta, k, sweep_length, self.c_min)
 
     def add(self, *args: Any, **kwargs: Any) -> None:
         super().add(*args, **kwargs)

@@ -12,6 +12,15 @@ Conventions (the API's, stated once):
 Categorical measures are exact sums computed from ``log_softmax`` output, so probabilities that underflow
 to 0 contribute 0, never NaN. Continuous (sampled) estimates take the log-densities of ``M`` samples per
 state. Within ``LIMIT_TOLERANCE`` of 1, ``q`` and ``beta`` use the Shannon formula (the limit).
+
+**Tsallis of a D-dimensional continuous policy** follows the authors' TAC code (Lee et al.,
+github.com/rllab-snu/tsallis_actor_critic_mujoco, ``spinup/algos/tac/core.py``): the q-logarithm is taken of each
+action dimension's (squashed) marginal density and summed over dimensions, ``-E[sum_d ln_q pi_d(a_d)]``, not of
+the joint density. The joint's ``ln_q pi = expm1((q-1) sum_d log pi_d) / (q-1)`` grows exponentially with D (at
+D = 17, sigma = 0.05 and q = 2 it is about 6e12); the per-dimension sum grows linearly. The authors bound each
+dimension's density below by 1e-6, and for ``q >= 2`` above by ``10^(8 / (q - 1))``; the package does the same
+(:func:`tsallis_sampled`) and counts the terms at a bound (:func:`tsallis_clamped_fraction`, logged as
+``train/entropy_clamped``), so that no clamping is silent.
 """
 
 from __future__ import annotations
@@ -23,8 +32,12 @@ import torch as th
 
 #: ``|q - 1|`` or ``|beta - 1|`` below which the measures use their Shannon limit.
 LIMIT_TOLERANCE = 1e-4
-#: Exponents of deformed logarithms of *densities* are clamped to this magnitude (densities are unbounded).
+#: Exponents of Rényi's powers of *densities* are clamped to this magnitude (densities are unbounded).
 _MAX_EXPONENT = 30.0
+#: The authors' bounds on one action dimension's density in the Tsallis estimate (TAC's ``tf_log_q`` floor 1e-6,
+#: and the cap ``10^(8 / (q - 1))`` of its ``q >= 2`` branch, i.e. ``(q - 1) log p <= 8 log 10``).
+TSALLIS_LOG_DENSITY_FLOOR = math.log(1e-6)
+TSALLIS_MAX_EXPONENT = 8.0 * math.log(10.0)
 
 
 # --- categorical policies: exact sums ------------------------------------------------------------------------
@@ -72,19 +85,41 @@ def shannon_sampled(log_probs: th.Tensor) -> th.Tensor:
     return -log_probs.mean(dim=0)
 
 
+def _tsallis_bounded_log_density(log_probs: th.Tensor, q: float) -> th.Tensor:
+    """Per-dimension log-densities within the authors' bounds (see the module docstring)."""
+    upper = TSALLIS_MAX_EXPONENT / (q - 1.0) if q >= 2.0 else None
+    return log_probs.clamp(min=TSALLIS_LOG_DENSITY_FLOOR, max=upper)
+
+
 def tsallis_sampled(log_probs: th.Tensor, q: float) -> th.Tensor:
-    """``S_q ~ -mean_j ln_q pi(a_j)``, ``ln_q p = expm1((q - 1) log p) / (q - 1)`` (exponent clamped to +-30).
+    """``S_q ~ -mean_j sum_d ln_q pi_d(a_jd)``, ``ln_q p = expm1((q - 1) log p) / (q - 1)`` (Chen & Peng 2019,
+    eq. 4, per action dimension as in the authors' TAC code).
 
-    Unbiased for any M >= 1 (an expectation of a per-sample quantity).
+    Each dimension's density is bounded as the authors bound it (below by 1e-6; for ``q >= 2`` above by
+    ``10^(8 / (q - 1))``); :func:`tsallis_clamped_fraction` says how many terms met a bound. Unbiased for any
+    M >= 1 (an expectation of a per-sample quantity).
 
-    :param log_probs: (M, B)
+    :param log_probs: (M, B, D) log-densities of each action dimension of M samples per state, or (M, B) for a
+        one-dimensional policy
+    :param q: entropic index > 0
     :return: (B,)
     """
     _check_positive("entropic_index", q)
+    if log_probs.dim() == 2:
+        log_probs = log_probs.unsqueeze(-1)
+    if log_probs.dim() != 3:
+        raise ValueError(f"log_probs has shape {tuple(log_probs.shape)}, expected (M, B, D) or (M, B)")
     if abs(q - 1.0) < LIMIT_TOLERANCE:
-        return shannon_sampled(log_probs)
-    exponent = ((q - 1.0) * log_probs).clamp(-_MAX_EXPONENT, _MAX_EXPONENT)
-    return -(th.expm1(exponent) / (q - 1.0)).mean(dim=0)
+        return shannon_sampled(log_probs.sum(dim=-1))
+    exponent = (q - 1.0) * _tsallis_bounded_log_density(log_probs, q)
+    return -(th.expm1(exponent) / (q - 1.0)).sum(dim=-1).mean(dim=0)
+
+
+def tsallis_clamped_fraction(log_probs: th.Tensor, q: float) -> float:
+    """The fraction of per-dimension terms of :func:`tsallis_sampled` that met a bound (they carry no gradient)."""
+    if abs(q - 1.0) < LIMIT_TOLERANCE or log_probs.numel() == 0:
+        return 0.0
+    return float((_tsallis_bounded_log_density(log_probs, q) != log_probs).float().mean())
 
 
 def renyi_sampled(log_probs: th.Tensor, order: float) -> th.Tensor:
@@ -105,7 +140,8 @@ def renyi_sampled(log_probs: th.Tensor, order: float) -> th.Tensor:
 
 # --- closed forms for Gaussians (tests, target heuristics) -------------------------------------------------
 def gaussian_entropy(std: float, dim: int, measure: EntropyMeasure) -> float:
-    """The measure's value for ``N(0, std^2 I_dim)`` (closed forms, no tanh squashing)."""
+    """The measure's value for ``N(0, std^2 I_dim)`` (closed forms, no tanh squashing); Tsallis summed over the
+    dimensions, as :func:`tsallis_sampled` estimates it."""
     log_two_pi_var = math.log(2.0 * math.pi * std**2)
     if measure.name == "shannon":
         return 0.5 * dim * (log_two_pi_var + 1.0)
@@ -117,9 +153,9 @@ def gaussian_entropy(std: float, dim: int, measure: EntropyMeasure) -> float:
     q = measure.parameter
     if abs(q - 1.0) < LIMIT_TOLERANCE:
         return 0.5 * dim * (log_two_pi_var + 1.0)
-    # integral of p^q = (2 pi std^2)^(dim (1 - q) / 2) q^(-dim / 2)
-    integral = math.exp(0.5 * dim * (1.0 - q) * log_two_pi_var - 0.5 * dim * math.log(q))
-    return (1.0 - integral) / (q - 1.0)
+    # Tsallis is summed over dimensions (tsallis_sampled); per dimension, int p^q = (2 pi std^2)^((1-q)/2) / sqrt(q)
+    integral = math.exp(0.5 * (1.0 - q) * log_two_pi_var - 0.5 * math.log(q))
+    return dim * (1.0 - integral) / (q - 1.0)
 
 
 def _check_positive(name: str, value: float) -> None:
@@ -144,6 +180,11 @@ class EntropyMeasure:
         _check_positive("entropic_index" if self.name == "tsallis" else "order", self.parameter)
 
     @property
+    def per_dimension(self) -> bool:
+        """Whether the sampled estimate takes each action dimension's log-density (Tsallis) or the joint one."""
+        return self.name == "tsallis" and not self.is_shannon
+
+    @property
     def is_shannon(self) -> bool:
         return self.name == "shannon" or abs(self.parameter - 1.0) < LIMIT_TOLERANCE
 
@@ -156,7 +197,8 @@ class EntropyMeasure:
         return shannon_categorical(log_probs)
 
     def sampled(self, log_probs: th.Tensor) -> th.Tensor:
-        """Estimate from the log-densities of M samples per state. (M, B) -> (B,)"""
+        """Estimate from the log-densities of M samples per state: (M, B) -> (B,), or, where
+        :attr:`per_dimension`, (M, B, D) per-dimension log-densities -> (B,)."""
         if self.name == "tsallis":
             return tsallis_sampled(log_probs, self.parameter)
         if self.name == "renyi":

@@ -210,7 +210,13 @@ def huber_td_loss(
     return losses.mean(), (current_q_values - target_q_values).detach()
 
 
-def soft_policy_gradient_loss(log_prob: th.Tensor, q_values: th.Tensor, ent_coef: th.Tensor | float) -> th.Tensor:
+def soft_policy_gradient_loss(
+    log_prob: th.Tensor,
+    q_values: th.Tensor,
+    ent_coef: th.Tensor | float,
+    reduction: str = "mean",
+    baseline: bool = False,
+) -> th.Tensor:
     """Likelihood-ratio surrogate of the soft policy gradient (Shi, Song & Wu 2019, arXiv 1909.03198, its theorem).
 
     The gradient of the maximum-entropy objective ``J = E_s E_{a~pi}[Q(s, a) - alpha log pi(a|s)]`` is
@@ -222,18 +228,32 @@ def soft_policy_gradient_loss(log_prob: th.Tensor, q_values: th.Tensor, ent_coef
     (the ``-alpha`` term has zero mean, ``E[grad log pi] = 0``; it is kept as in the paper). Only
     ``log_prob`` carries a gradient: the sampled actions and the critics are constants.
 
+    ``reduction="sum"`` sums over the M*B samples instead of averaging: the authors' code
+    (github.com/shiwj16/dspg, ``src/model.py``) takes ``tf.gradients`` of the summed objective and clips *that*
+    gradient's global norm, so the clip acts on a gradient M*B times the mean's. ``baseline=True`` subtracts the
+    per-state mean of the M weights, ``mean_j w_j(s)``, a control variate: as ``a_j`` is one of the M samples, the
+    expected gradient is ``(M - 1) / M`` times the true one (same direction), with less variance. It is not in
+    the paper nor in the authors' code; it is off by default.
+
     :param log_prob: (M, B) ``log pi(a_j|s)`` of the sampled actions, differentiable in the policy's parameters
     :param q_values: (M, B, N) critics at the sampled actions
     :param ent_coef: alpha
+    :param reduction: ``"mean"`` or ``"sum"`` over the samples
+    :param baseline: subtract the per-state mean weight
     :return: scalar loss
     """
     if log_prob.dim() != 2 or q_values.dim() != 3 or q_values.shape[:2] != log_prob.shape:
         raise ValueError(
             f"log_prob {tuple(log_prob.shape)} must be (M, B) and q_values {tuple(q_values.shape)} (M, B, n_critics)"
         )
+    if reduction not in ("mean", "sum"):
+        raise ValueError(f"reduction must be 'mean' or 'sum', got {reduction!r}")
     min_q = q_values.detach().min(dim=2).values  # (M, B)
     weight = (min_q - ent_coef * log_prob.detach() - ent_coef).detach()
-    return -(weight * log_prob).mean()
+    if baseline:
+        weight = weight - weight.mean(dim=0, keepdim=True)
+    surrogate = -(weight * log_prob)
+    return surrogate.sum() if reduction == "sum" else surrogate.mean()
 
 
 def importance_sampled_soft_value(

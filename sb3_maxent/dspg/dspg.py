@@ -26,8 +26,11 @@ class DSPG(MaxEntSAC):
     temperature modes, replay buffers, save/load) is MaxEntSAC's. Choices, against the authors' code
     (github.com/shiwj16/dspg):
 
-    - the density is the squashed Gaussian's (SAC's, with the tanh correction); the authors' Gaussian density
-      is that of the action before tanh,
+    - the density is the squashed Gaussian's (SAC's, with the tanh correction), as in the authors'
+      ``policy_parameters_to_log_prob``, which subtracts ``sum log(1 - tanh(u)^2 + eps)``; the authors' std is
+      ``sigmoid(.) + 1e-4`` (at most about 1), SB3's ``exp(log_std)`` with log_std in [-20, 2],
+    - the clip acts on the gradient of the objective *summed* over the M*B samples, as the authors' ``tf.gradients``
+      of the sum (``clip_objective="sum"``, the default); ``"mean"`` clips the mean's gradient (versions < 0.6),
     - twin critics with their minimum (SB3's SAC; ``policy_kwargs=dict(n_critics=1)`` is the authors' single Q),
     - the shared temperature layer (``ent_coef="auto"`` by default); the authors fix alpha = 1 and scale rewards,
     - SB3's SAC defaults for the rest (one learning rate 3e-4, batch 256, ``tau=0.005``, one gradient step per
@@ -38,7 +41,10 @@ class DSPG(MaxEntSAC):
     Shannon entropy only; no ensembles, gSDE or OAC (each refused with the reason).
 
     :param max_grad_norm: the global norm the actor's gradient is clipped to (the authors' 3)
-    :param n_action_samples: actions sampled per state for the policy gradient and for the soft target
+    :param n_action_samples: actions sampled per state for the policy gradient and for the soft target (the
+        authors' 100; 10 by default, for speed)
+    :param clip_objective: ``"sum"`` (the authors') or ``"mean"``: which objective's gradient is clipped
+    :param baseline: subtract the per-state mean of the M sampled weights (a control variate; not the authors')
     :param args: MaxEntSAC's positional arguments (``policy``, ``env``)
     :param kwargs: MaxEntSAC's keyword arguments
     """
@@ -50,7 +56,15 @@ class DSPG(MaxEntSAC):
     }
     policy: DSPGPolicy
 
-    def __init__(self, *args: Any, max_grad_norm: float = 3.0, n_action_samples: int = 10, **kwargs: Any):
+    def __init__(
+        self,
+        *args: Any,
+        max_grad_norm: float = 3.0,
+        n_action_samples: int = 10,
+        clip_objective: str = "sum",
+        baseline: bool = False,
+        **kwargs: Any,
+    ):
         for name, allowed in (("entropy", "shannon"), ("n_policies", 1), ("use_sde", False), ("exploration", None)):
             if kwargs.get(name, allowed) != allowed:
                 raise ValueError(
@@ -63,7 +77,10 @@ class DSPG(MaxEntSAC):
             raise ValueError(f"max_grad_norm must be > 0, got {max_grad_norm}")
         if int(n_action_samples) < 1:
             raise ValueError(f"n_action_samples must be >= 1, got {n_action_samples}")
+        if clip_objective not in ("sum", "mean"):
+            raise ValueError(f"clip_objective must be 'sum' (the authors') or 'mean', got {clip_objective!r}")
         self.max_grad_norm = float(max_grad_norm)
+        self.clip_objective, self.baseline = clip_objective, bool(baseline)
         super().__init__(*args, n_entropy_samples=int(n_action_samples), **kwargs)
 
     @property
@@ -123,14 +140,19 @@ class DSPG(MaxEntSAC):
         actions, log_prob = self._sampled_log_prob(self.actor, replay_data.observations)
         with th.no_grad():
             q_values = self._q_values(self.critic, self._repeat(replay_data.observations), actions)
-        loss_actor = soft_policy_gradient_loss(
-            log_prob, q_values.reshape(self.n_action_samples, batch_size, -1), ent_coef
+        objective = soft_policy_gradient_loss(
+            log_prob,
+            q_values.reshape(self.n_action_samples, batch_size, -1),
+            ent_coef,
+            reduction=self.clip_objective,
+            baseline=self.baseline,
         )
         self.actor.optimizer.zero_grad()
-        loss_actor.backward()
+        objective.backward()
         grad_norm = th.nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
         self.actor.optimizer.step()
 
         entropy = -log_prob.detach().mean(dim=0)  # (B,) the Shannon estimate, for the temperature
-        losses = {"critic_loss": loss_critic.item(), "actor_loss": loss_actor.item(), "grad_norm": grad_norm.item()}
+        loss_actor = objective.item() / (log_prob.numel() if self.clip_objective == "sum" else 1)  # the mean, logged
+        losses = {"critic_loss": loss_critic.item(), "actor_loss": loss_actor, "grad_norm": grad_norm.item()}
         return entropy, losses

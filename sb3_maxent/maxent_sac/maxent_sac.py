@@ -9,12 +9,18 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.distributions import TanhBijector
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
 from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, ReplayBufferSamples, Schedule
 from stable_baselines3.sac.policies import Actor, SACPolicy
 
-from sb3_maxent.common.entropies import EntropyMeasure, gaussian_entropy, make_entropy_measure
+from sb3_maxent.common.entropies import (
+    EntropyMeasure,
+    gaussian_entropy,
+    make_entropy_measure,
+    tsallis_clamped_fraction,
+)
 from sb3_maxent.common.exploration import oac_shifted_mean, q_upper_bound
 from sb3_maxent.common.fast import critic_q_values
 from sb3_maxent.common.losses import actor_loss, soft_target
@@ -44,6 +50,19 @@ def continuous_target_entropy(action_dim: int, measure: EntropyMeasure) -> float
         return -float(action_dim)
     std = math.sqrt(math.exp(-2.0) / (2.0 * math.pi * math.e))
     return gaussian_entropy(std, action_dim, measure)
+
+
+def squashed_log_prob_per_dimension(actor: Actor, actions: th.Tensor) -> th.Tensor:
+    """``log pi_d(a_d | s)`` of each dimension of tanh-squashed Gaussian actions, (N, D): the Gaussian's log-density
+    of ``u_d`` minus ``log(1 - tanh(u_d)^2 + 1e-6)``, SB3's correction; its sum over d is SB3's ``log_prob``.
+
+    Reads the distribution that ``actor.action_log_prob`` has just built (``actions`` are its output).
+    """
+    distribution = actor.action_dist
+    gaussian_actions = getattr(distribution, "gaussian_actions", None)
+    if actor.use_sde or gaussian_actions is None:
+        gaussian_actions = TanhBijector.inverse(actions)
+    return distribution.distribution.log_prob(gaussian_actions) - th.log(1.0 - actions.pow(2) + 1e-6)
 
 
 class MaxEntSAC(MaxEntOffPolicyAlgorithm):
@@ -212,6 +231,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
                 "log(pi^(beta-1)) / (1 - beta) is -log pi, the Shannon estimate. Pass e.g. n_entropy_samples=8."
             )
         self.n_entropy_samples = int(n_entropy_samples)
+        self._entropy_clamped: list[float] = []  # per gradient step, for train/entropy_clamped (Tsallis)
         if _init_setup_model:
             self._setup_model()
 
@@ -222,6 +242,9 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
 
     def _check_action_space(self, action_space: spaces.Space) -> None:
         check_bounded_box_action_space(action_space, "MaxEntSAC")
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_entropy_clamped"]
 
     def _default_target_entropy(self) -> float:
         """``-dim(A)`` for Shannon (Haarnoja et al. 2019, section 5), SB3's heuristic; for the other measures, their
@@ -290,10 +313,17 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         return th.cat([observations] * m)
 
     def _sample_policy(self, observations: PyTorchObs, actor: Actor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        """``n_entropy_samples`` reparameterised actions per state: actions (M*B, D), log pi (M, B), H (B, 1)."""
+        """``n_entropy_samples`` reparameterised actions per state: actions (M*B, D), log pi (M, B), H (B, 1).
+
+        Tsallis takes each dimension's log-density (:attr:`EntropyMeasure.per_dimension`, the authors' TAC code);
+        the other measures the joint one."""
         actions, log_prob = actor.action_log_prob(self._repeat(observations))
         log_prob = log_prob.reshape(self.n_entropy_samples, -1)  # (M, B)
-        return actions, log_prob, self.entropy_measure.sampled(log_prob).unsqueeze(-1)
+        if not self.entropy_measure.per_dimension:
+            return actions, log_prob, self.entropy_measure.sampled(log_prob).unsqueeze(-1)
+        per_dim = squashed_log_prob_per_dimension(actor, actions).reshape(self.n_entropy_samples, -1, actions.shape[-1])
+        self._entropy_clamped.append(tsallis_clamped_fraction(per_dim.detach(), self.entropy_measure.parameter))
+        return actions, log_prob, self.entropy_measure.sampled(per_dim).unsqueeze(-1)
 
     def _ensemble_score(self, observations: PyTorchObs, actions: th.Tensor) -> th.Tensor:
         return self._q_values(self.critic, observations, actions).min(dim=1).values
@@ -306,6 +336,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
                 actor.reset_noise()
         batch_size = replay_data.rewards.shape[0]
         n_samples = self.n_entropy_samples * len(self.actors)  # K members x M samples per state
+        self._entropy_clamped = []
         # Reparameterised actions at s (drawn first, as SB3 does); the actors do not change before their step
         samples = [self._sample_policy(replay_data.observations, actor) for actor in self.actors]
 
@@ -347,4 +378,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         # the entropy estimate (Shannon, one sample: -log pi(a~|s)), members averaged, for the temperature
         entropy = th.stack([entropy for _, _, entropy in samples]).mean(dim=0)
         loss_actor = th.stack(losses_actor).mean().item()
-        return entropy.detach().flatten(), {"critic_loss": loss_critic.item(), "actor_loss": loss_actor}
+        losses = {"critic_loss": loss_critic.item(), "actor_loss": loss_actor}
+        if self._entropy_clamped:  # Tsallis: the fraction of per-dimension terms at the authors' density bounds
+            losses["entropy_clamped"] = float(np.mean(self._entropy_clamped))
+        return entropy.detach().flatten(), losses

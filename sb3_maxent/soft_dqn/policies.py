@@ -13,17 +13,35 @@ from stable_baselines3.dqn.policies import DQNPolicy
 class SoftDQNPolicy(DQNPolicy):
     """SB3's ``DQNPolicy`` whose stochastic action is drawn from ``pi(a|s) = softmax(Q(s, .) / alpha)``.
 
-    ``temperature`` (alpha) is set by :class:`~sb3_maxent.SoftDQN` as training progresses;
-    ``predict(deterministic=True)`` is the argmax of Q, as in DQN.
+    ``temperature`` (alpha) is set by :class:`~sb3_maxent.SoftDQN` as training progresses. It is a buffer of
+    the module, so it is part of the policy's ``state_dict``: a policy saved alone (``policy.save``) and loaded
+    with ``SoftDQNPolicy.load`` samples at the temperature it was trained with. ``predict(deterministic=True)``
+    is the argmax of Q, as in DQN.
     """
 
-    temperature: float = 1.0
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self.register_buffer("alpha", th.ones((), dtype=th.float32))
+
+    @property
+    def temperature(self) -> float:
+        """alpha of the Boltzmann policy ``softmax(Q / alpha)``."""
+        return float(self.alpha)
+
+    @temperature.setter
+    def temperature(self, value: float) -> None:
+        self.alpha.fill_(float(value))
+
+    def _load_from_state_dict(self, state_dict: dict[str, Any], prefix: str, *args: Any, **kwargs: Any) -> None:
+        # policies saved before the temperature was part of the state (version < 0.6) keep the current alpha
+        state_dict.setdefault(prefix + "alpha", self.alpha.detach().clone())
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         q_values = self.q_net(observation)
         if deterministic:
             return q_values.argmax(dim=1).reshape(-1)
-        return th.distributions.Categorical(logits=q_values / self.temperature).sample()
+        return th.distributions.Categorical(logits=q_values / self.alpha).sample()
 
 
 MlpPolicy = SoftDQNPolicy

@@ -31,6 +31,16 @@ def _tile(observations: PyTorchObs, times: int) -> PyTorchObs:
     return observations.repeat_interleave(times, dim=0)
 
 
+def svgd_particle_split(n_particles: int, kernel_update_ratio: float) -> tuple[int, int]:
+    """Fixed and updated particles per state: ``int(K * ratio)`` updated, the rest fixed, as the authors'
+    ``kernel_update_ratio`` (github.com/haarnoja/softqlearning, ``algorithms/sql.py``).
+
+    :return: ``(n_fixed, n_updated)``
+    """
+    n_updated = int(n_particles * kernel_update_ratio)
+    return n_particles - n_updated, n_updated
+
+
 class SQL(MaxEntOffPolicyAlgorithm):
     """Soft Q-learning with an amortised SVGD sampler as the policy, for bounded Box actions.
 
@@ -39,9 +49,9 @@ class SQL(MaxEntOffPolicyAlgorithm):
     (:func:`~sb3_maxent.common.losses.importance_sampled_soft_value`, eq. 10). The sampler
     ``a = f(s, xi)`` follows the Stein variational direction towards ``exp(Q(s, a) / alpha)``
     (:func:`~sb3_maxent.common.svgd.svgd_direction`, eq. 13). Of ``n_svgd_particles`` samples per state,
-    a fraction ``kernel_update_ratio`` are the fixed particles where the target's score is taken, and the
-    rest are moved. The surrogate loss is ``-mean(sg(phi(a)) . f(s, xi))``. Choices, against the authors'
-    code (github.com/haarnoja/softqlearning):
+    a fraction ``kernel_update_ratio`` are the particles that are moved, and the rest are the fixed particles
+    where the target's score is taken (the authors' meaning of the argument). The surrogate loss is
+    ``-mean(sg(phi(a)) . f(s, xi))``. Choices, against the authors' code (github.com/haarnoja/softqlearning):
 
     - the temperature is ``ent_coef`` (constant or annealed, the shared layer); the authors scale the reward.
       The sampler has no density, so ``ent_coef="auto"`` is refused.
@@ -71,7 +81,8 @@ class SQL(MaxEntOffPolicyAlgorithm):
     :param target_update_interval: update the target Q-networks every this many gradient steps
     :param n_value_particles: M, uniform actions per next state for the soft value (the authors' 16)
     :param n_svgd_particles: K, sampler actions per state for SVGD (the authors' 16)
-    :param kernel_update_ratio: fraction of the K particles that are fixed (the authors' 0.5)
+    :param kernel_update_ratio: fraction of the K particles that are updated (moved); the others are fixed
+        (the authors' argument and default 0.5: ``int(K * ratio)`` updated, the rest fixed)
     :param matmul_precision: ``None`` or a ``torch.set_float32_matmul_precision`` value for the gradient steps
     :param stats_window_size: window size for the rollout logging, in episodes
     :param tensorboard_log: the log location for TensorBoard (if None, no logging)
@@ -130,12 +141,12 @@ class SQL(MaxEntOffPolicyAlgorithm):
             )
         if int(n_value_particles) < 1:
             raise ValueError(f"n_value_particles must be >= 1, got {n_value_particles}")
-        n_fixed = int(int(n_svgd_particles) * kernel_update_ratio)
-        if not (0.0 < kernel_update_ratio < 1.0) or n_fixed < 2 or int(n_svgd_particles) - n_fixed < 1:
+        n_fixed, n_updated = svgd_particle_split(int(n_svgd_particles), float(kernel_update_ratio))
+        if not (0.0 < kernel_update_ratio < 1.0) or n_fixed < 2 or n_updated < 1:
             raise ValueError(
-                f"n_svgd_particles={n_svgd_particles} with kernel_update_ratio={kernel_update_ratio} gives {n_fixed} "
-                "fixed particles: SVGD's median heuristic needs at least 2 fixed and 1 updated particle per state "
-                "(e.g. n_svgd_particles=16, kernel_update_ratio=0.5)."
+                f"n_svgd_particles={n_svgd_particles} with kernel_update_ratio={kernel_update_ratio} gives "
+                f"{n_updated} updated and {n_fixed} fixed particles: SVGD's median heuristic needs at least 2 fixed "
+                "and 1 updated particle per state (e.g. n_svgd_particles=16, kernel_update_ratio=0.5)."
             )
         super().__init__(
             policy=policy,
@@ -207,7 +218,7 @@ class SQL(MaxEntOffPolicyAlgorithm):
 
         # Sampler: amortised SVGD towards exp(Q / alpha) with the updated Q-networks
         actions = self.actor.sample(replay_data.observations, self.n_svgd_particles)  # (B, K, D)
-        n_fixed = int(self.n_svgd_particles * self.kernel_update_ratio)
+        n_fixed, _ = svgd_particle_split(self.n_svgd_particles, self.kernel_update_ratio)
         fixed = actions[:, :n_fixed].detach().requires_grad_(True)
         updated = actions[:, n_fixed:]
         q_fixed = (
