@@ -319,6 +319,8 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         """One optimizer step of the critics on :func:`~sb3_maxent.common.losses.critic_loss` (importance-weighted
         under prioritized replay, whose priorities it updates from the TD errors); returns the loss."""
         loss, td_errors = critic_loss(current_q_values, target_q_values, getattr(replay_data, "weights", None))
+        # diagnostics (train/q_mean, train/target_q_mean): diverging critics show here before the return drops
+        self._q_stats = (current_q_values.detach().mean(), target_q_values.detach().mean())
         self._update_priorities(replay_data, td_errors)
         self.critic.optimizer.zero_grad()
         loss.backward()
@@ -382,9 +384,13 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
             # alpha of this step; a learned alpha is updated after the critic and actor steps
             ent_coef = self.temperature.value(progress_remaining)
+            self._q_stats = None
             entropy, losses = self._gradient_step(replay_data, ent_coef, discounts)
             for key, value in losses.items():
                 logs[key].append(value)
+            if self._q_stats is not None:
+                logs["q_mean"].append(self._q_stats[0].item())
+                logs["target_q_mean"].append(self._q_stats[1].item())
             logs["ent_coef"].append(ent_coef.item())
             if entropy is not None:  # None: the policy has no entropy estimate (SQL), alpha is not learned
                 logs["entropy"].append(entropy.mean().item())
@@ -422,6 +428,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         # The temperature is rebuilt from ``ent_coef`` on load; its tensors travel with ``th.save``.
         return [
             *super()._excluded_save_params(),
+            "_q_stats",
             "actor",
             "actors",
             "critic",

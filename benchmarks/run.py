@@ -1,0 +1,250 @@
+"""The benchmark runner: every (task, variant, seed) of a suite, one CSV per run, resumable.
+
+    python -m benchmarks.run --suite pybullet --seeds 0 1 2 3 4 --steps 100000 --workers 2
+    python -m benchmarks.run --suite pybullet --envs HopperBulletEnv-v0 --variants "SB3 SAC" "MaxEntSAC ERE"
+    python -m benchmarks.run --suite discrete --workers 2
+    python -m benchmarks.run --suite pybullet --list          # what would run, and what is done
+
+Flags are named like CleanRL's benchmark utility. The suites and their variants are data
+(:mod:`benchmarks.suites`); without ``--envs``, ``--variants``, ``--seeds`` and ``--steps`` a suite runs its
+own tasks, variants, seeds and budgets.
+
+Each run trains from scratch with one torch thread and evaluates 10 deterministic episodes (``--eval-episodes``)
+every 5000 steps (``--eval-freq``) and at the end, on an environment of its own seeded ``10_000 + seed``. It
+writes ``<out>/<env>/<variant>/seed<k>_<steps>.csv`` when it ends (one row per evaluation: the return, the
+training CPU seconds so far and env-steps per CPU second, which leave the evaluations out, and the diagnostics
+the algorithm logged last: mean Q and target, entropy and its target, alpha, losses). A run whose CSV exists is
+skipped, so a benchmark stopped and started again, here or on another machine with the same ``--out``, resumes
+where it stopped and never repeats a finished run. Runs go part by part (the suite's ``parts``), then seed by
+seed, task by task: a benchmark cut short still holds whole seeds of the first comparisons.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import multiprocessing
+import os
+import re
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import KVWriter
+from stable_baselines3.common.monitor import Monitor
+
+from benchmarks.suites import SUITES, Suite, variant_names
+from sb3_maxent.envs import register_env_package
+
+DEFAULT_OUT = Path("docs/results/benchmark")
+#: the logger keys each evaluation row records, when the algorithm logs them
+DIAGNOSTICS = [
+    "train/q_mean",
+    "train/target_q_mean",
+    "train/entropy",
+    "train/target_entropy",
+    "train/ent_coef",
+    "train/critic_loss",
+    "train/actor_loss",
+    "train/loss",
+]
+FIELDS = [
+    "suite",
+    "variant",
+    "env_id",
+    "seed",
+    "n_timesteps",
+    "step",
+    "return_mean",
+    "return_std",
+    "cpu_seconds",
+    "env_steps_per_cpu_second",
+    "wall_seconds",
+    *(key.split("/")[1] for key in DIAGNOSTICS),
+]
+
+
+@dataclass(frozen=True)
+class Job:
+    suite: str
+    variant: str
+    env_id: str
+    seed: int
+    steps: int
+
+    def path(self, out: Path) -> Path:
+        return out / self.env_id / slug(self.variant) / f"seed{self.seed}_{self.steps}.csv"
+
+
+def slug(name: str) -> str:
+    """A variant's folder name: ``"MaxEntSAC PER+ERE"`` -> ``"maxentsac_per_ere"``."""
+    return re.sub(r"[^a-z0-9.=]+", "_", name.lower()).strip("_")
+
+
+class _LastValues(KVWriter):
+    """Keeps the values of the logger's last dump (SB3 clears ``name_to_value`` when it dumps)."""
+
+    def __init__(self) -> None:
+        self.values: dict[str, Any] = {}
+
+    def write(self, key_values: dict[str, Any], key_excluded: dict[str, Any], step: int = 0) -> None:
+        self.values.update(key_values)
+
+
+class LearningCurve(BaseCallback):
+    """Deterministic evaluations every ``eval_freq`` steps on a separately seeded env, with the training CPU time
+    (evaluations left out) and the diagnostics the algorithm logged last."""
+
+    def __init__(self, env_id: str, seed: int, eval_freq: int, n_episodes: int):
+        super().__init__()
+        self.eval_env = Monitor(gym.make(env_id))
+        self.eval_env.reset(seed=10_000 + seed)
+        self.eval_env.action_space.seed(10_000 + seed)
+        self.eval_freq, self.n_episodes = eval_freq, n_episodes
+        self.rows: list[dict[str, Any]] = []
+        self.eval_cpu = self.eval_wall = 0.0
+        self.last_dump = _LastValues()
+
+    def _on_training_start(self) -> None:
+        self.model.logger.output_formats.append(self.last_dump)
+        self.cpu_start, self.wall_start = time.process_time(), time.perf_counter()
+
+    def evaluate(self) -> None:
+        cpu, wall = time.process_time(), time.perf_counter()
+        train_cpu = cpu - self.cpu_start - self.eval_cpu
+        train_wall = wall - self.wall_start - self.eval_wall
+        mean, std = evaluate_policy(self.model, self.eval_env, n_eval_episodes=self.n_episodes, deterministic=True)
+        logged = {**self.last_dump.values, **self.model.logger.name_to_value}
+        row = {
+            "step": self.num_timesteps,
+            "return_mean": float(mean),
+            "return_std": float(std),
+            "cpu_seconds": train_cpu,
+            "env_steps_per_cpu_second": self.num_timesteps / train_cpu if train_cpu > 0 else float("nan"),
+            "wall_seconds": train_wall,
+        }
+        for key in DIAGNOSTICS:
+            value = logged.get(key)
+            row[key.split("/")[1]] = float(value) if isinstance(value, (int, float, np.floating)) else ""
+        self.rows.append(row)
+        self.eval_cpu += time.process_time() - cpu
+        self.eval_wall += time.perf_counter() - wall
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self.eval_freq == 0:
+            self.evaluate()
+        return True
+
+
+def run_job(job: Job, out: Path, eval_freq: int, eval_episodes: int) -> Path:
+    """Train and evaluate one run; write its CSV atomically (a half-written run never counts as done)."""
+    th.set_num_threads(1)
+    suite = SUITES[job.suite]
+    register_env_package(job.env_id)
+    hyperparams = suite.variants[job.variant].hyperparams(job.env_id, suite.common)
+    policy = hyperparams.pop("policy", "MlpPolicy")
+    model = suite.variants[job.variant].algo_class(policy, job.env_id, seed=job.seed, verbose=0, **hyperparams)
+    curve = LearningCurve(job.env_id, job.seed, eval_freq, eval_episodes)
+    model.learn(job.steps, callback=curve)
+    if not curve.rows or curve.rows[-1]["step"] != model.num_timesteps:
+        curve.evaluate()
+    path = job.path(out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    with open(tmp, "w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=FIELDS)
+        writer.writeheader()
+        for row in curve.rows:
+            writer.writerow(
+                {
+                    "suite": job.suite,
+                    "variant": job.variant,
+                    "env_id": job.env_id,
+                    "seed": job.seed,
+                    "n_timesteps": job.steps,
+                    **row,
+                }
+            )
+    os.replace(tmp, path)
+    return path
+
+
+def plan(
+    suite_name: str, envs: list[str] | None, variants: list[str] | None, seeds: list[int] | None, steps: int | None
+):
+    """Every job in run order: part by part, then seed by seed, task by task, variant by variant."""
+    suite: Suite = SUITES[suite_name]
+    env_ids = envs or list(suite.tasks)
+    unknown = sorted(set(env_ids) - set(suite.tasks))
+    if unknown:
+        raise ValueError(f"unknown tasks {unknown} for suite {suite_name!r}; it has {list(suite.tasks)}")
+    names = variant_names(suite, variants)
+    parts = [[name for name in part if name in names] for part in suite.parts]
+    parts.append([name for name in names if not any(name in part for part in parts)])
+    all_seeds = sorted({s for env_id in env_ids for s in (seeds if seeds is not None else suite.seeds[env_id])})
+    jobs = []
+    for part in parts:
+        for seed in all_seeds:
+            for env_id in env_ids:
+                if seeds is None and seed not in suite.seeds[env_id]:
+                    continue
+                for name in part:
+                    jobs.append(Job(suite_name, name, env_id, seed, steps or suite.tasks[env_id]))
+    return jobs
+
+
+def _run_job_in_worker(args: tuple[Job, Path, int, int]) -> tuple[Job, str]:
+    job, out, eval_freq, eval_episodes = args
+    try:
+        return job, str(run_job(job, out, eval_freq, eval_episodes))
+    except Exception as error:  # one failed run must not stop the others; it is reported and not written
+        return job, f"FAILED: {type(error).__name__}: {error}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--suite", choices=list(SUITES), required=True)
+    parser.add_argument("--envs", "--env-ids", nargs="+", help="tasks (default: the suite's)")
+    parser.add_argument("--variants", nargs="+", help="variants (default: the suite's, in its order)")
+    parser.add_argument("--seeds", nargs="+", type=int, help="seeds (default: the suite's, per task)")
+    parser.add_argument("--steps", type=int, help="env steps per run (default: the suite's budget per task)")
+    parser.add_argument("--workers", type=int, default=1, help="runs in parallel, one process each")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="results folder (one CSV per run)")
+    parser.add_argument("--eval-freq", type=int, default=5000)
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--list", action="store_true", help="print the plan and what is done; run nothing")
+    args = parser.parse_args(argv)
+    if args.workers < 1 or args.eval_freq < 1 or args.eval_episodes < 1 or (args.steps is not None and args.steps < 1):
+        parser.error("--workers, --eval-freq, --eval-episodes and --steps must be >= 1")
+    try:
+        jobs = plan(args.suite, args.envs, args.variants, args.seeds, args.steps)
+    except ValueError as error:
+        parser.error(str(error))
+    todo = [job for job in jobs if not job.path(args.out).exists()]
+    print(f"{len(jobs)} runs planned, {len(jobs) - len(todo)} done, {len(todo)} to run", flush=True)
+    if args.list:
+        for job in jobs:
+            print(f"{'done' if job.path(args.out).exists() else 'todo'}  {job.path(args.out)}")
+        return 0
+    work = [(job, args.out, args.eval_freq, args.eval_episodes) for job in todo]
+    failures = 0
+    if args.workers == 1:
+        results = map(_run_job_in_worker, work)
+    else:
+        pool = multiprocessing.get_context("spawn").Pool(args.workers, maxtasksperchild=1)
+        results = pool.imap_unordered(_run_job_in_worker, work)
+    for job, outcome in results:
+        failures += outcome.startswith("FAILED")
+        print(f"{job.env_id} {job.variant} seed {job.seed}: {outcome}", flush=True)
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

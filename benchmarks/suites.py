@@ -1,0 +1,155 @@
+"""The benchmark's suites as data: tasks, budgets, variants, and the scores that normalise each task.
+
+A suite is a dict of tasks (env id -> steps), variants (name -> how to build the model for a task), the
+default seeds, the baseline the probability of improvement is taken against, and the reference scores
+(score 1 after normalisation). ``python -m benchmarks.run`` runs them, ``python -m benchmarks.report``
+aggregates them.
+
+Normalisation rule (stated on the results page): ``(return - random) / (reference - random)``, where
+``random`` is the mean return of the uniform random policy over 100 episodes (measured by
+``python -m benchmarks.report --random-scores``, stored in ``docs/results/benchmark/random_scores.csv``)
+and ``reference`` is rl-baselines3-zoo's published score in its ``benchmark.md``: SAC at 1M steps for the
+PyBullet tasks, DQN at its budget for the discrete tasks (LunarLander-v2 for LunarLander-v3, the same
+dynamics).
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import rl_zoo3
+from sb3_contrib import QRDQN
+from stable_baselines3 import DQN, SAC
+
+from sb3_maxent import DSPG, SACD, SQL, EREReplayBuffer, MaxEntSAC, PrioritizedEREReplayBuffer, SoftDQN
+from sb3_maxent.zoo.hyperparams import load_hyperparams
+
+#: rl_zoo3's SAC values for the PyBullet tasks (``hyperparams/sac.yml``, ``pybullet-defaults``), the same for every
+#: variant, with ``learning_starts`` 10k as the zoo has it. Two changes, stated on the results page: networks
+#: [64, 64] instead of [400, 300] (a 2-core CPU runs [400, 300] about 4x slower), and no gSDE (DSPG, SQL and the
+#: sampled Tsallis estimate need the plain Gaussian actor, so every variant drops it).
+PYBULLET_COMMON: dict[str, Any] = {
+    "learning_rate": 7.3e-4,
+    "buffer_size": 300_000,
+    "batch_size": 256,
+    "ent_coef": "auto",
+    "gamma": 0.98,
+    "tau": 0.02,
+    "train_freq": 8,
+    "gradient_steps": 8,
+    "learning_starts": 10_000,
+    "policy_kwargs": {"net_arch": [64, 64]},
+}
+
+RL_ZOO_HYPERPARAMS = Path(rl_zoo3.__file__).parent / "hyperparams"
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One row of a suite: the algorithm class and how its constructor arguments are made for a task."""
+
+    algo_class: type
+    #: constructor arguments over the suite's common ones (PyBullet)
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    #: or: (zoo key, YAML file or None for the package's zoo_configs) whose entry for the task is used
+    zoo_entry: tuple[str, Path | None] | None = None
+
+    def hyperparams(self, env_id: str, common: dict[str, Any]) -> dict[str, Any]:
+        """Constructor arguments for ``env_id`` (``n_timesteps`` and ``n_envs`` removed: the suite sets the budget)."""
+        if self.zoo_entry is not None:
+            key, conf_file = self.zoo_entry
+            params = load_hyperparams(key, env_id, conf_file=conf_file)
+            for name in ("n_timesteps", "n_envs", "normalize"):
+                params.pop(name, None)
+            return params
+        return copy.deepcopy({**common, **self.kwargs})  # a fresh copy: SB3's SAC writes into its policy_kwargs
+
+
+@dataclass(frozen=True)
+class Suite:
+    tasks: dict[str, int]  # env id -> steps per run
+    variants: dict[str, Variant]
+    seeds: dict[str, list[int]]  # env id -> default seeds
+    baseline: str
+    reference: dict[str, float]  # env id -> the zoo's published score (normalised score 1)
+    reference_label: str
+    common: dict[str, Any] = field(default_factory=dict)
+    #: the order the issue asks for: each part is a finished comparison before the next starts
+    parts: list[list[str]] = field(default_factory=list)
+
+
+SUITES: dict[str, Suite] = {
+    "pybullet": Suite(
+        tasks={
+            "HalfCheetahBulletEnv-v0": 100_000,
+            "HopperBulletEnv-v0": 100_000,
+            "Walker2DBulletEnv-v0": 100_000,
+            "AntBulletEnv-v0": 100_000,
+        },
+        variants={
+            "SB3 SAC": Variant(SAC),
+            "MaxEntSAC ERE": Variant(MaxEntSAC, {"replay_buffer_class": EREReplayBuffer}),
+            "MaxEntSAC PER+ERE": Variant(MaxEntSAC, {"replay_buffer_class": PrioritizedEREReplayBuffer}),
+            "MaxEntSAC Tsallis q=2": Variant(MaxEntSAC, {"entropy": "tsallis", "entropic_index": 2.0}),
+            "SQL": Variant(SQL, {"ent_coef": 0.1}),
+            "DSPG": Variant(DSPG, {}),
+        },
+        seeds={
+            env_id: [0, 1, 2, 3, 4]
+            for env_id in ("HalfCheetahBulletEnv-v0", "HopperBulletEnv-v0", "Walker2DBulletEnv-v0", "AntBulletEnv-v0")
+        },
+        baseline="SB3 SAC",
+        # rl-baselines3-zoo benchmark.md, SAC, 1M steps
+        reference={
+            "HalfCheetahBulletEnv-v0": 2792.2,
+            "HopperBulletEnv-v0": 2603.5,
+            "Walker2DBulletEnv-v0": 2292.3,
+            "AntBulletEnv-v0": 3073.1,
+        },
+        reference_label="rl-baselines3-zoo's SAC at 1M steps",
+        common=PYBULLET_COMMON,
+        parts=[["SB3 SAC", "MaxEntSAC ERE", "MaxEntSAC PER+ERE"], ["SQL", "MaxEntSAC Tsallis q=2", "DSPG"]],
+    ),
+    "discrete": Suite(
+        tasks={"CartPole-v1": 50_000, "Acrobot-v1": 100_000, "LunarLander-v3": 200_000},
+        variants={
+            "DQN": Variant(DQN, zoo_entry=("dqn", RL_ZOO_HYPERPARAMS / "dqn.yml")),
+            "QR-DQN": Variant(QRDQN, zoo_entry=("qrdqn", RL_ZOO_HYPERPARAMS / "qrdqn.yml")),
+            "SACD": Variant(SACD, zoo_entry=("sacd", None)),
+            "SoftDQN": Variant(SoftDQN, zoo_entry=("soft_dqn", None)),
+        },
+        seeds={"CartPole-v1": [0, 1, 2, 3, 4], "Acrobot-v1": [0, 1, 2, 3, 4], "LunarLander-v3": [0, 1, 2]},
+        baseline="DQN",
+        # rl-baselines3-zoo benchmark.md, DQN (CartPole 50k steps, Acrobot 100k, LunarLander-v2 100k)
+        reference={"CartPole-v1": 500.0, "Acrobot-v1": -76.6, "LunarLander-v3": 154.4},
+        reference_label="rl-baselines3-zoo's DQN at its budget",
+        parts=[["DQN", "QR-DQN", "SACD", "SoftDQN"]],
+    ),
+}
+
+#: published numbers shown beside ours (rl-baselines3-zoo benchmark.md): env -> algo -> (return, budget)
+PUBLISHED: dict[str, dict[str, tuple[float, str]]] = {
+    "HalfCheetahBulletEnv-v0": {"SAC": (2792.2, "1M"), "TD3": (2821.6, "1M"), "TQC": (3675.3, "1M")},
+    "HopperBulletEnv-v0": {"SAC": (2603.5, "1M"), "TD3": (2681.6, "1M"), "TQC": (2662.4, "1M")},
+    "Walker2DBulletEnv-v0": {"SAC": (2292.3, "1M"), "TD3": (2213.7, "1M"), "TQC": (2508.9, "1M")},
+    "AntBulletEnv-v0": {"SAC": (3073.1, "1M"), "TD3": (3300.0, "1M"), "TQC": (3456.7, "1M")},
+    "CartPole-v1": {"DQN": (500.0, "50k"), "QR-DQN": (500.0, "50k")},
+    "Acrobot-v1": {"DQN": (-76.6, "100k"), "QR-DQN": (-69.1, "100k")},
+    "LunarLander-v3": {"DQN": (154.4, "100k, v2"), "QR-DQN": (70.2, "100k, v2")},
+}
+
+
+def variant_names(suite: Suite, requested: list[str] | None) -> list[str]:
+    """The requested variants in the suite's run order (its parts), or all of them."""
+    ordered = [name for part in suite.parts for name in part] + [
+        name for name in suite.variants if not any(name in part for part in suite.parts)
+    ]
+    if requested:
+        unknown = sorted(set(requested) - set(suite.variants))
+        if unknown:
+            raise ValueError(f"unknown variants {unknown}; the suite has {list(suite.variants)}")
+        return [name for name in ordered if name in requested]
+    return ordered
