@@ -1,0 +1,320 @@
+"""The benchmark's results page, built from the runner's CSVs with rliable (Agarwal et al. 2021).
+
+    python -m benchmarks.report                      # docs/results/benchmark.md and its figures
+    python -m benchmarks.report --random-scores      # measure the random policy's return per task (once)
+
+Scores are normalised per task, ``(return - random) / (reference - random)`` (the rule of
+:mod:`benchmarks.suites`). Per suite the page gives:
+
+- one table per task: final return and AUC (mean of the learning curve), mean [95% CI] over seeds, and the
+  median env-steps per CPU second;
+- the aggregate over tasks: IQM and optimality gap of the normalised final scores with 95% stratified bootstrap
+  confidence intervals, and each variant's probability of improvement over the suite's baseline (SB3's SAC or
+  DQN), all from ``rliable``;
+- the performance profile, the aggregate figure and the learning curves.
+
+The aggregate takes, for each variant, the tasks and seeds that every variant of the table has finished, so
+that a benchmark still running is summarised on paired runs only; the page says which.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from benchmarks.run import DEFAULT_OUT
+from benchmarks.suites import PUBLISHED, SUITES, Suite, variant_names
+from sb3_maxent.envs import register_env_package
+
+RANDOM_SCORES = DEFAULT_OUT / "random_scores.csv"
+PAGE = Path("docs/results/benchmark.md")
+FIGURES = Path("docs/_static/benchmark")
+BOOTSTRAP_REPS = 2000
+
+
+def read_runs(out: Path) -> list[dict[str, Any]]:
+    """Every finished run under ``out``: its identity, learning curve and speed."""
+    runs = []
+    for path in sorted(out.glob("*/*/seed*_*.csv")):
+        with open(path, newline="") as file:
+            rows = list(csv.DictReader(file))
+        if not rows:
+            continue
+        first, last = rows[0], rows[-1]
+        runs.append(
+            {
+                "suite": first["suite"],
+                "variant": first["variant"],
+                "env_id": first["env_id"],
+                "seed": int(first["seed"]),
+                "n_timesteps": int(first["n_timesteps"]),
+                "steps": [int(r["step"]) for r in rows],
+                "returns": [float(r["return_mean"]) for r in rows],
+                "final": float(last["return_mean"]),
+                "auc": float(np.mean([float(r["return_mean"]) for r in rows])),
+                "speed": float(last["env_steps_per_cpu_second"]),
+            }
+        )
+    return runs
+
+
+def measure_random_scores(env_ids: list[str], episodes: int = 100, seed: int = 0) -> dict[str, float]:
+    """Mean return of the uniform random policy over ``episodes`` episodes per task."""
+    scores = {}
+    for env_id in env_ids:
+        register_env_package(env_id)
+        env = gym.make(env_id)
+        env.action_space.seed(seed)
+        returns = []
+        for episode in range(episodes):
+            env.reset(seed=seed + episode)
+            total, done = 0.0, False
+            while not done:
+                _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+                total += float(reward)
+                done = terminated or truncated
+            returns.append(total)
+        scores[env_id] = float(np.mean(returns))
+        print(f"{env_id}: random policy {scores[env_id]:.2f} over {episodes} episodes", flush=True)
+    return scores
+
+
+def read_random_scores(path: Path = RANDOM_SCORES) -> dict[str, float]:
+    if not path.exists():
+        raise SystemExit(f"{path} is missing: run `python -m benchmarks.report --random-scores` once")
+    with open(path, newline="") as file:
+        return {row["env_id"]: float(row["random_return"]) for row in csv.DictReader(file)}
+
+
+def normalise(value: float, env_id: str, suite: Suite, random_scores: dict[str, float]) -> float:
+    low = random_scores[env_id]
+    return (value - low) / (suite.reference[env_id] - low)
+
+
+def paired_matrix(
+    runs: list[dict[str, Any]], suite: Suite, names: list[str], random_scores: dict[str, float], key: str = "final"
+) -> tuple[dict[str, np.ndarray], list[str], list[int]]:
+    """Normalised scores (seeds x tasks) per variant, on the tasks and seeds every variant has finished."""
+    done = defaultdict(dict)
+    for run in runs:
+        done[(run["variant"], run["env_id"])][run["seed"]] = run[key]
+    tasks = [t for t in suite.tasks if all(done.get((n, t)) for n in names)]
+    seeds = sorted(set.intersection(*(set(done[(n, t)]) for n in names for t in tasks))) if tasks else []
+    tasks = [t for t in tasks if seeds]
+    matrices = {
+        name: np.array([[normalise(done[(name, t)][s], t, suite, random_scores) for t in tasks] for s in seeds])
+        for name in names
+    }
+    return matrices, tasks, seeds
+
+
+def _ci(values: list[float]) -> tuple[float, float, float]:
+    """Mean and its 95% percentile-bootstrap interval over seeds (rliable's bootstrap on one task)."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    scores = np.asarray(values, dtype=float).reshape(-1, 1)
+    if len(values) < 2:
+        return float(scores.mean()), float("nan"), float("nan")
+    point, interval = rly.get_interval_estimates({"x": scores}, metrics.aggregate_mean, reps=BOOTSTRAP_REPS)
+    low, high = np.ravel(interval["x"])
+    return float(np.ravel(point["x"])[0]), float(low), float(high)
+
+
+def _fmt(mean: float, low: float, high: float) -> str:
+    return f"{mean:.1f}" if np.isnan(low) else f"{mean:.1f} [{low:.1f}, {high:.1f}]"
+
+
+def task_tables(runs: list[dict[str, Any]], suite_name: str) -> str:
+    suite = SUITES[suite_name]
+    names = variant_names(suite, None)
+    out = []
+    for env_id, budget in suite.tasks.items():
+        task_runs = [r for r in runs if r["env_id"] == env_id and r["n_timesteps"] == budget]
+        if not task_runs:
+            continue
+        rows = [
+            f"**{env_id}** ({budget // 1000}k steps)",
+            "",
+            "| variant | seeds | final return, mean [95% CI] | AUC, mean [95% CI] | env-steps/s (CPU) |",
+            "|---|---|---|---|---|",
+        ]
+        for name in names:
+            group = sorted((r for r in task_runs if r["variant"] == name), key=lambda r: r["seed"])
+            if group:
+                rows.append(
+                    f"| {name} | {', '.join(str(r['seed']) for r in group)} "
+                    f"| {_fmt(*_ci([r['final'] for r in group]))} | {_fmt(*_ci([r['auc'] for r in group]))} "
+                    f"| {np.median([r['speed'] for r in group]):.0f} |"
+                )
+        published = PUBLISHED.get(env_id, {})
+        if published:
+            rows += [
+                "",
+                "Published (rl-baselines3-zoo benchmark.md): "
+                + ", ".join(f"{algo} {value:g} at {budget_label}" for algo, (value, budget_label) in published.items())
+                + ".",
+            ]
+        out.append("\n".join(rows))
+    return "\n\n".join(out)
+
+
+def aggregate(
+    runs: list[dict[str, Any]], suite_name: str, random_scores: dict[str, float]
+) -> tuple[str, dict[str, Any]]:
+    """IQM and optimality gap with 95% stratified bootstrap CIs, and P(variant > baseline), as markdown."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    suite = SUITES[suite_name]
+    present = {r["variant"] for r in runs if r["suite"] == suite_name}
+    names = [n for n in variant_names(suite, None) if n in present]
+    if suite.baseline not in names or len(names) < 2:
+        return "Not enough finished runs for an aggregate yet.", {}
+    suite_runs = [r for r in runs if r["suite"] == suite_name and r["n_timesteps"] == suite.tasks[r["env_id"]]]
+    matrices, tasks, seeds = paired_matrix(suite_runs, suite, names, random_scores)
+    if not tasks:
+        return "No task has finished runs of every variant yet.", {}
+
+    def iqm_and_gap(scores: np.ndarray) -> np.ndarray:
+        return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_optimality_gap(scores)])
+
+    points, intervals = rly.get_interval_estimates(matrices, iqm_and_gap, reps=BOOTSTRAP_REPS)
+    pairs = {name: (matrices[name], matrices[suite.baseline]) for name in names if name != suite.baseline}
+    improvement, improvement_ci = rly.get_interval_estimates(
+        pairs, metrics.probability_of_improvement, reps=BOOTSTRAP_REPS
+    )
+    lines = [
+        f"Tasks: {', '.join(tasks)}; seeds {', '.join(map(str, seeds))} ({len(seeds)} per task, paired). "
+        f"Score 1 is {suite.reference_label}; 0 the random policy.",
+        "",
+        f"| variant | IQM [95% CI] | optimality gap [95% CI] | P(variant > {suite.baseline}) [95% CI] |",
+        "|---|---|---|---|",
+    ]
+    for name in names:
+        iqm, gap = points[name]
+        (iqm_low, gap_low), (iqm_high, gap_high) = intervals[name]
+        if name in pairs:
+            low, high = np.ravel(improvement_ci[name])
+            prob = f"{float(np.ravel(improvement[name])[0]):.2f} [{low:.2f}, {high:.2f}]"
+        else:
+            prob = "—"
+        iqm_text, gap_text = f"{iqm:.3f} [{iqm_low:.3f}, {iqm_high:.3f}]", f"{gap:.3f} [{gap_low:.3f}, {gap_high:.3f}]"
+        lines.append(f"| {name} | {iqm_text} | {gap_text} | {prob} |")
+    return "\n".join(lines), {"matrices": matrices, "points": points, "intervals": intervals, "names": names}
+
+
+def figures(runs: list[dict[str, Any]], suite_name: str, stats: dict[str, Any], folder: Path) -> list[Path]:
+    """The rliable aggregate figure and performance profile, and the learning curves, as PNG files."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from rliable import library as rly
+    from rliable import plot_utils
+
+    from benchmarks.common import plot_curves
+
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    if stats:
+        names = stats["names"]
+        fig, _ = plot_utils.plot_interval_estimates(
+            stats["points"],
+            stats["intervals"],
+            metric_names=["IQM", "Optimality gap"],
+            algorithms=names,
+            xlabel="normalised score",
+        )
+        paths.append(folder / f"{suite_name}_aggregate.png")
+        fig.savefig(paths[-1], dpi=80, bbox_inches="tight")
+        plt.close(fig)
+        thresholds = np.linspace(0.0, 1.5, 61)
+        distributions, distribution_cis = rly.create_performance_profile(stats["matrices"], thresholds)
+        fig, ax = plt.subplots(figsize=(5, 3.2))
+        plot_utils.plot_performance_profiles(
+            distributions,
+            thresholds,
+            performance_profile_cis=distribution_cis,
+            ax=ax,
+            xlabel=r"normalised score $\tau$",
+            colors=dict(zip(names, plt.cm.tab10.colors, strict=False)),
+        )
+        ax.legend(names, fontsize=7)
+        paths.append(folder / f"{suite_name}_profile.png")
+        fig.savefig(paths[-1], dpi=80, bbox_inches="tight")
+        plt.close(fig)
+    suite = SUITES[suite_name]
+    panels: dict[str, dict[str, list[tuple[list[int], list[float]]]]] = {}
+    for env_id in suite.tasks:
+        for name in variant_names(suite, None):
+            curves = [(r["steps"], r["returns"]) for r in runs if r["env_id"] == env_id and r["variant"] == name]
+            if curves:
+                panels.setdefault(env_id.replace("BulletEnv-v0", ""), {})[name] = curves
+    if panels:
+        paths.append(plot_curves(panels, folder / f"{suite_name}_curves.png"))
+    return paths
+
+
+def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_path: Path) -> str:
+    runs = read_runs(out)
+    sections = [
+        "# Benchmark: every variant at 100k steps, with confidence intervals",
+        "",
+        "Built by `python -m benchmarks.report` from the CSVs in `docs/results/benchmark/`, which "
+        "`python -m benchmarks.run` writes (one per run; see its docstring for the protocol). Each run: 10 "
+        "deterministic evaluation episodes every 5k steps on an environment seeded apart from training; the final "
+        "return is the last evaluation, the AUC the mean of the curve. env-steps/s is per CPU second of training "
+        "(one torch thread, evaluations left out). Normalised score: (return - random) / (reference - random), "
+        "random = the uniform random policy's mean return over 100 episodes, reference = the zoo's published "
+        "score. Aggregates: rliable's IQM and optimality gap with 95% stratified bootstrap CIs "
+        f"({BOOTSTRAP_REPS} resamples) and the probability of improvement over the baseline.",
+        "",
+        "Random-policy returns: " + ", ".join(f"{k} {v:.1f}" for k, v in random_scores.items()) + ".",
+    ]
+    for suite_name, suite in SUITES.items():
+        suite_runs = [r for r in runs if r["suite"] == suite_name]
+        planned = sum(len(suite.seeds[t]) for t in suite.tasks) * len(suite.variants)
+        sections += ["", f"## Suite `{suite_name}`", "", f"{len(suite_runs)} of {planned} planned runs are done."]
+        if not suite_runs:
+            continue
+        text, stats = aggregate(suite_runs, suite_name, random_scores)
+        sections += ["", "### Aggregate", "", text]
+        for path in figures(suite_runs, suite_name, stats, figures_folder):
+            relative = Path("../_static/benchmark") / path.name
+            sections += ["", f"![{path.stem}]({relative.as_posix()})"]
+        sections += ["", "### Per task", "", task_tables(suite_runs, suite_name)]
+    text = "\n".join(sections) + "\n"
+    page_path.write_text(text)
+    return text
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the runner's results folder")
+    parser.add_argument("--page", type=Path, default=PAGE)
+    parser.add_argument("--figures", type=Path, default=FIGURES)
+    parser.add_argument("--random-scores", action="store_true", help="measure the random policy per task and stop")
+    args = parser.parse_args(argv)
+    if args.random_scores:
+        env_ids = [env_id for suite in SUITES.values() for env_id in suite.tasks]
+        scores = measure_random_scores(env_ids)
+        RANDOM_SCORES.parent.mkdir(parents=True, exist_ok=True)
+        with open(RANDOM_SCORES, "w", newline="") as file:
+            writer = csv.writer(file)
+            writer.writerow(["env_id", "random_return", "episodes", "seed"])
+            for env_id, value in scores.items():
+                writer.writerow([env_id, f"{value:.4f}", 100, 0])
+        return
+    page(args.out, read_random_scores(), args.figures, args.page)
+    print(args.page)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,98 @@
+"""The benchmark runner and its report: the plan's order, one CSV per run, resume, rliable's aggregate."""
+
+import csv
+
+import numpy as np
+import pytest
+import torch as th
+
+from benchmarks import report, run
+from benchmarks.suites import SUITES, variant_names
+
+th.set_num_threads(1)
+
+
+def test_plan_goes_part_by_part_then_seed_by_seed():
+    jobs = run.plan("pybullet", None, None, None, None)
+    suite = SUITES["pybullet"]
+    assert len(jobs) == len(suite.tasks) * len(suite.variants) * 5
+    first_part = set(suite.parts[0])
+    n_first = len(suite.tasks) * len(first_part) * 5
+    assert all(job.variant in first_part for job in jobs[:n_first])  # SB3 SAC, ERE, PER+ERE first
+    assert [job.seed for job in jobs[: len(suite.tasks) * 3]] == [0] * (len(suite.tasks) * 3)  # seed 0 complete first
+    assert {job.steps for job in jobs} == {100_000}
+    discrete = run.plan("discrete", None, None, None, None)
+    assert sorted({j.seed for j in discrete if j.env_id == "LunarLander-v3"}) == [0, 1, 2]
+    assert sorted({j.seed for j in discrete if j.env_id == "Acrobot-v1"}) == [0, 1, 2, 3, 4]
+    with pytest.raises(ValueError, match="unknown variants"):
+        run.plan("pybullet", None, ["SAC++"], None, None)
+    with pytest.raises(ValueError, match="unknown tasks"):
+        run.plan("pybullet", ["CartPole-v1"], None, None, None)
+
+
+def test_a_run_writes_its_curve_and_a_finished_run_is_never_repeated(tmp_path, capsys):
+    argv = ["--suite", "discrete", "--envs", "CartPole-v1", "--variants", "SACD", "--seeds", "3"]
+    argv += ["--steps", "1200", "--eval-freq", "600", "--eval-episodes", "2", "--out", str(tmp_path)]
+    assert run.main(argv) == 0
+    path = tmp_path / "CartPole-v1" / "sacd" / "seed3_1200.csv"
+    with open(path, newline="") as file:
+        rows = list(csv.DictReader(file))
+    assert [int(r["step"]) for r in rows] == [600, 1200]
+    assert rows[-1]["variant"] == "SACD" and rows[-1]["seed"] == "3"
+    assert float(rows[-1]["env_steps_per_cpu_second"]) > 0 and float(rows[-1]["cpu_seconds"]) > 0
+    # SACD has learned after 1000 steps: the diagnostics are in the last row
+    for key in ("q_mean", "target_q_mean", "entropy", "target_entropy", "ent_coef"):
+        assert np.isfinite(float(rows[-1][key])), key
+    mtime = path.stat().st_mtime_ns
+    capsys.readouterr()
+    assert run.main(argv) == 0
+    assert "1 done, 0 to run" in capsys.readouterr().out
+    assert path.stat().st_mtime_ns == mtime
+    assert not list(tmp_path.rglob("*.tmp"))
+
+
+def _fake_run(folder, suite, variant, env_id, seed, steps, returns):
+    path = run.Job(suite, variant, env_id, seed, steps).path(folder)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=run.FIELDS)
+        writer.writeheader()
+        for i, value in enumerate(returns):
+            writer.writerow(
+                dict(
+                    suite=suite,
+                    variant=variant,
+                    env_id=env_id,
+                    seed=seed,
+                    n_timesteps=steps,
+                    step=(i + 1) * 5000,
+                    return_mean=value,
+                    return_std=0,
+                    cpu_seconds=1,
+                    env_steps_per_cpu_second=100,
+                    wall_seconds=1,
+                )
+            )
+
+
+def test_report_normalises_pairs_runs_and_aggregates_with_rliable(tmp_path):
+    suite = SUITES["discrete"]
+    random_scores = {"CartPole-v1": 20.0, "Acrobot-v1": -500.0, "LunarLander-v3": -180.0}
+    # hand-computed normalisation: (return - random) / (reference - random)
+    assert report.normalise(260.0, "CartPole-v1", suite, random_scores) == pytest.approx(0.5)
+    assert report.normalise(-76.6, "Acrobot-v1", suite, random_scores) == pytest.approx(1.0)
+    for seed in range(5):
+        _fake_run(tmp_path, "discrete", "DQN", "CartPole-v1", seed, 50_000, [100, 260])
+        _fake_run(tmp_path, "discrete", "SACD", "CartPole-v1", seed, 50_000, [200, 500])
+    _fake_run(tmp_path, "discrete", "SACD", "Acrobot-v1", 0, 100_000, [-500, -100])  # DQN has no Acrobot run
+    runs = report.read_runs(tmp_path)
+    assert len(runs) == 11
+    matrices, tasks, seeds = report.paired_matrix(runs, suite, ["DQN", "SACD"], random_scores)
+    assert tasks == ["CartPole-v1"] and seeds == [0, 1, 2, 3, 4]  # only the paired task
+    assert matrices["SACD"].shape == (5, 1) and matrices["SACD"][0, 0] == pytest.approx(1.0)
+    text, _ = report.aggregate(runs, "discrete", random_scores)
+    assert "| SACD | 1.000 [1.000, 1.000]" in text
+    assert "| DQN | 0.500 [0.500, 0.500]" in text
+    assert "1.00 [1.00, 1.00]" in text  # SACD beats DQN on every pair: P(SACD > DQN) = 1
+    assert "AUC" in report.task_tables(runs, "discrete")
+    assert variant_names(suite, None)[0] == "DQN"
