@@ -322,6 +322,103 @@ class ModelArchive:
         return {**self.data, **self.custom_objects}
 
 
+def _safe_getattr(obj: Any, name: str) -> Any:
+    """``getattr`` as SB3's policy files use it (``getattr(BasePolicy, "_dummy_schedule")``, the saved
+    ``lr_schedule``), and nothing else: pickle's ``getattr`` can otherwise reach any attribute of any object."""
+    from stable_baselines3.common.policies import BasePolicy
+
+    if isinstance(obj, type) and issubclass(obj, BasePolicy) and name == "_dummy_schedule":
+        return getattr(obj, name)
+    raise pickle.UnpicklingError(f"getattr({obj!r}, {name!r}) is not allowed")
+
+
+def _torch_rebuild_functions() -> dict[tuple[str, str], Any]:
+    """The globals of torch's own weights-only allow-list (tensor and parameter rebuilders, ``torch.Size``, ...)."""
+    from torch import _weights_only_unpickler
+
+    allowed = {}
+    for qualified, obj in _weights_only_unpickler._get_allowed_globals().items():
+        module, _, name = qualified.rpartition(".")
+        allowed[(module, name)] = obj
+    return allowed
+
+
+def _policy_unpickler_module(path: Any, part: str) -> Any:
+    """A ``pickle_module`` for ``torch.load`` whose unpickler is :class:`RestrictedUnpickler`, plus torch's tensor
+    rebuilders, ``_codecs.encode`` (numpy arrays pickled with protocol 2) and the one ``getattr`` SB3 stores."""
+    import types
+
+    extra = {**_torch_rebuild_functions(), ("_codecs", "encode"): __import__("_codecs").encode}
+    extra[("builtins", "getattr")] = extra[("__builtin__", "getattr")] = _safe_getattr
+
+    class PolicyUnpickler(RestrictedUnpickler):
+        def __init__(self, file: io.BufferedIOBase, **kwargs: Any):
+            super().__init__(file, path, part)
+
+        def find_class(self, module: str, name: str) -> Any:
+            if (module, name) in extra:
+                return extra[(module, name)]
+            return super().find_class(module, name)
+
+    return types.SimpleNamespace(__name__="pickle", Unpickler=PolicyUnpickler, load=pickle.load, loads=pickle.loads)
+
+
+def load_policy(policy_class: type, path: PathOrFile, device: th.device | str = "auto", trusted: bool = False) -> Any:
+    """A policy saved alone (``policy.save(path)``) without running code from the file: SB3's ``BasePolicy.load``
+    with :class:`RestrictedUnpickler` in place of plain pickle, the tensors checked, and the constructor arguments
+    checked to be what SB3 stores.
+
+    :param policy_class: the class to build (``cls`` of ``load``)
+    :param trusted: SB3's plain ``torch.load(weights_only=False)``, only for files you made yourself
+    """
+    from stable_baselines3.common.policies import BasePolicy
+    from stable_baselines3.common.utils import get_device
+
+    device = get_device(device)
+    if trusted:
+        return BasePolicy.load.__func__(policy_class, path, device)  # type: ignore[attr-defined]
+    part = "policy"
+    raw = read_bytes(path, ".pth")
+    try:
+        saved = th.load(
+            io.BytesIO(raw), map_location=device, weights_only=False, pickle_module=_policy_unpickler_module(path, part)
+        )
+    except ModelLoadError:
+        raise
+    except Exception as error:  # torch and pickle raise many types for damaged or refused files
+        cause = error.__context__ if isinstance(error.__context__, ModelLoadError) else None
+        if cause is not None:
+            raise cause from None
+        raise ModelLoadError(path, part, f"it cannot be read ({type(error).__name__}: {error}).") from error
+    if not (
+        isinstance(saved, dict) and isinstance(saved.get("state_dict"), dict) and isinstance(saved.get("data"), dict)
+    ):
+        raise ModelLoadError(path, part, "it is not a policy saved with policy.save() (no state_dict and data).")
+    check_finite_tensors(saved["state_dict"], path, f"{part}/state_dict")
+    data = dict(saved["data"])
+    if not all(isinstance(key, str) for key in data):
+        raise ModelLoadError(path, f"{part}/data", "the constructor arguments are not keyed by name.")
+    try:
+        policy = policy_class(**data)
+        policy.load_state_dict(saved["state_dict"])
+    except (TypeError, ValueError, RuntimeError, KeyError, AssertionError) as error:
+        raise ModelLoadError(path, part, f"it does not build a {policy_class.__name__}: {error}") from error
+    return policy.to(device)
+
+
+class SafePolicyLoadMixin:
+    """``load`` of a policy saved alone through :func:`load_policy` (put first among a policy's bases)."""
+
+    @classmethod
+    def load(cls, path: PathOrFile, device: th.device | str = "auto", trusted: bool = False) -> Any:
+        """Load a policy saved with ``policy.save(path)``, refusing files that would run code (``trusted=True``:
+        SB3's plain ``torch.load``, only for files you made yourself).
+
+        :raises ModelLoadError: for damaged files and files that name anything off the allow-list
+        """
+        return load_policy(cls, path, device, trusted)
+
+
 def load_vec_normalize(path: PathOrFile, venv: Any, trusted: bool = False) -> Any:
     """``VecNormalize.load(path, venv)`` through the allow-list unpickler, with its statistics checked.
 

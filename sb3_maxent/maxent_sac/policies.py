@@ -10,9 +10,10 @@ from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.sac.policies import SACPolicy
 
 from sb3_maxent.common.fast import BatchedContinuousCritic, policy_optimizer_kwargs
+from sb3_maxent.common.serialization import SafePolicyLoadMixin
 
 
-class MaxEntSACPolicy(SACPolicy):
+class MaxEntSACPolicy(SafePolicyLoadMixin, SACPolicy):
     """SB3's ``SACPolicy`` (same actor, critics, initialisation and defaults) with two speed options.
 
     :param batched_critics: evaluate the ``n_critics`` Q-networks as one batched network

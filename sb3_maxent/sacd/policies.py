@@ -19,9 +19,10 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
 from sb3_maxent.common.fast import policy_optimizer_kwargs
+from sb3_maxent.common.serialization import SafePolicyLoadMixin
 
 
-class DiscreteActor(BasePolicy):
+class DiscreteActor(SafePolicyLoadMixin, BasePolicy):
     """Categorical policy ``pi(.|s) = softmax(logits(s))``.
 
     :param observation_space: observation space
@@ -143,7 +144,7 @@ class DiscreteCritic(BaseModel):
         return th.stack([q_net(features) for q_net in self.q_networks], dim=1)
 
 
-class SACDPolicy(BasePolicy):
+class SACDPolicy(SafePolicyLoadMixin, BasePolicy):
     """Actor, critics and target critics of discrete SAC.
 
     :param observation_space: observation space

@@ -9,8 +9,10 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, Combine
 from stable_baselines3.common.type_aliases import PyTorchObs
 from stable_baselines3.dqn.policies import DQNPolicy
 
+from sb3_maxent.common.serialization import SafePolicyLoadMixin
 
-class SoftDQNPolicy(DQNPolicy):
+
+class SoftDQNPolicy(SafePolicyLoadMixin, DQNPolicy):
     """SB3's ``DQNPolicy`` whose stochastic action is drawn from ``pi(a|s) = softmax(Q(s, .) / alpha)``.
 
     ``temperature`` (alpha) is set by :class:`~sb3_maxent.SoftDQN` as training progresses. It is a buffer of

@@ -20,9 +20,10 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
 from sb3_maxent.common.fast import BatchedContinuousCritic, policy_optimizer_kwargs
+from sb3_maxent.common.serialization import SafePolicyLoadMixin
 
 
-class SVGDSampler(BasePolicy):
+class SVGDSampler(SafePolicyLoadMixin, BasePolicy):
     """The amortised sampler ``a = f(s, xi)``, ``xi ~ N(0, I)``: an MLP of the state's features and the noise with
     a tanh output in [-1, 1] (Haarnoja et al. 2017, section 3.2). It is trained by SVGD towards
     ``pi(a|s) ~ exp(Q(s, a) / alpha)``; it has no tractable density.
@@ -91,7 +92,7 @@ class SVGDSampler(BasePolicy):
         return self(observation, deterministic)
 
 
-class SQLPolicy(BasePolicy):
+class SQLPolicy(SafePolicyLoadMixin, BasePolicy):
     """SVGD sampler (``actor``), soft Q-networks (``critic``) and target Q-networks (``critic_target``) of SQL.
 
     The Q-networks are SB3's ``ContinuousCritic`` (batched by default, as MaxEntSAC's). The parameters follow

@@ -8,6 +8,9 @@ callbacks, the objective, is rl_zoo3's):
   (safe YAML, literals only, allow-listed class names, unknown keys refused with a suggestion), so
   rl_zoo3's ``eval`` of strings never sees a string,
 - every env is wrapped in :class:`~sb3_maxent.common.checks.VecCheckFinite` unless ``check_finite=False``,
+- VecNormalize statistics are read only when the config normalizes and ``-i`` names a trained agent, from
+  ``<dir of the agent>/<env>/vecnormalize.pkl``, through the package's safe loader (rl_zoo3 unpickles
+  ``./<env>/vecnormalize.pkl`` with plain pickle whenever it exists, even when the config does not normalize),
 - :meth:`objective` stores why a trial failed or was pruned on the trial (``fail_reason``) and turns a
   NaN or infinite result into a failure, so it can never become the best trial.
 """
@@ -98,6 +101,29 @@ class MaxEntExperimentManager(ExperimentManager):
     def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
         # convert_hyperparams has already turned schedule strings into callables
         return hyperparams
+
+    def _maybe_normalize(self, env: VecEnv, eval_env: bool) -> VecEnv:
+        """rl_zoo3's ``_maybe_normalize`` without its plain-pickle load of a file the config did not ask for."""
+        from pathlib import Path
+
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        from sb3_maxent.common.serialization import load_vec_normalize
+
+        if not self.normalize:
+            return env
+        statistics = Path(self.trained_agent).parent / str(self.env_name) / "vecnormalize.pkl"
+        if self.trained_agent and statistics.is_file():
+            print(f"Loading saved VecNormalize stats from {statistics}")
+            env = load_vec_normalize(statistics, env)
+            if eval_env:
+                env.training = False
+                env.norm_reward = False
+            return env
+        local_normalize_kwargs = dict(self.normalize_kwargs)
+        if eval_env:
+            local_normalize_kwargs.update(norm_reward=False, training=False)
+        return VecNormalize(env, **local_normalize_kwargs)
 
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
         # trials write no monitor files (they would fill a run folder per worker)

@@ -259,7 +259,7 @@ def _checked_class_name(name: str, key: str) -> None:
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
     module_name, _, class_name = name.rpartition(".")
-    if not module_name.startswith(WRAPPER_MODULES):
+    if not any(module_name == prefix or module_name.startswith(prefix + ".") for prefix in WRAPPER_MODULES):
         raise ConfigError(f"{key} {name!r} is not allowed: use a class from {', '.join(WRAPPER_MODULES)}")
     try:
         obj = getattr(importlib.import_module(module_name), class_name)
@@ -291,13 +291,55 @@ def _replay_buffer_classes() -> dict[str, type]:
     return {cls.__name__: cls for cls in classes}
 
 
+#: Keys whose string values rl_zoo3 passes to ``eval`` (``exp_manager._preprocess_hyperparams``,
+#: ``_preprocess_normalization``, ``utils.create_test_env``), and the types they must have once read as data.
+EVALUATED_KEYS: dict[str, tuple[type, ...]] = {
+    "policy_kwargs": (dict,),
+    "replay_buffer_kwargs": (dict,),
+    "monitor_kwargs": (dict,),
+    "env_kwargs": (dict,),
+    "normalize": (bool, dict),
+    "normalize_kwargs": (dict,),
+}
+#: Keys whose string values rl_zoo3 imports (``get_class_by_name``, ``get_wrapper_class``,
+#: ``get_callback_list``): checked against allow-lists by :func:`convert_hyperparams`.
+IMPORTED_KEYS = ("policy", "replay_buffer_class", "env_wrapper", "vec_env_wrapper", "callback")
+
+
+def check_evaluated_keys(hyperparams: dict[str, Any]) -> None:
+    """Refuse a value that is still a string (or anything but data of the right type) where rl_zoo3 would
+    ``eval`` it: ``policy_kwargs: "'__import__(...)'"`` parses to a string, which rl_zoo3 would run."""
+    for key, types in EVALUATED_KEYS.items():
+        if key not in hyperparams or hyperparams[key] is None:
+            continue
+        value = hyperparams[key]
+        if isinstance(value, bool) and bool not in types:
+            value = "not a mapping"
+        if not isinstance(value, types) or not _is_config_data(value):
+            kinds = " or ".join("true/false" if t is bool else "a mapping such as dict(...)" for t in types)
+            raise ConfigError(
+                f"{key} must be {kinds}, got {hyperparams[key]!r}: a string there would be evaluated as code by "
+                "rl_zoo3, and the package reads configs as data only"
+            )
+
+
+def _is_config_data(value: Any) -> bool:
+    """Data, or the allow-listed names (nn.ReLU, th.optim.Adam) that :func:`parse_literal` gives."""
+    if isinstance(value, (list, tuple)):
+        return all(_is_config_data(v) for v in value)
+    if isinstance(value, dict):
+        return all(isinstance(k, str) and _is_config_data(v) for k, v in value.items())
+    return is_data(value) or any(value is obj for obj in _allowed_names().values())
+
+
 def convert_hyperparams(hyperparams: dict[str, Any]) -> dict[str, Any]:
     """Turn values written as text (in a YAML file or on the command line) into constructor arguments.
 
     - ``policy_kwargs`` / ``normalize`` strings: read by :func:`parse_literal` (rl_zoo3 writes them so),
     - ``learning_rate`` strings: :func:`learning_rate_schedule`,
     - ``replay_buffer_class``: a class name from an allow-list (SB3's and the package's buffers),
-    - whole floats for integer arguments (``1e5`` steps) become ints.
+    - whole floats for integer arguments (``1e5`` steps) become ints,
+    - the keys rl_zoo3 evaluates must then be data (:func:`check_evaluated_keys`).
     """
     hyperparams = dict(hyperparams)
     for key in ("policy_kwargs", "normalize", "replay_buffer_kwargs", "monitor_kwargs", "env_kwargs"):
@@ -324,4 +366,5 @@ def convert_hyperparams(hyperparams: dict[str, Any]) -> dict[str, Any]:
     for key in ("n_timesteps", "buffer_size", "learning_starts", "batch_size", "gradient_steps", "n_envs"):
         if isinstance(hyperparams.get(key), float) and hyperparams[key].is_integer():
             hyperparams[key] = int(hyperparams[key])
+    check_evaluated_keys(hyperparams)
     return hyperparams

@@ -283,17 +283,45 @@ def summary(study: optuna.Study) -> str:
 
 def trial_entry(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> dict[str, Any]:
     """The zoo_configs entry a trial trained: the study's base entry updated with the converted parameters."""
-    from sb3_maxent.zoo.hyperparams import is_data, literal_text, parse_literal, to_plain
+    from sb3_maxent.zoo.hyperparams import ConfigError, is_data, literal_text, parse_literal, to_plain
     from sb3_maxent.zoo.samplers import CONVERTERS, with_base_policy_kwargs
 
-    base = json.loads(study.user_attrs.get("base_hyperparams", "{}"))
+    algo = study.user_attrs.get("algo")
+    if not isinstance(algo, str) or algo not in CONVERTERS:
+        known = ", ".join(sorted(CONVERTERS))
+        raise ConfigError(f"study {study.study_name!r} records algo {algo!r}, not one of {known}")
+    try:
+        base = json.loads(study.user_attrs.get("base_hyperparams", "{}"))
+    except (TypeError, ValueError) as error:
+        raise ConfigError(f"study {study.study_name!r}: its base_hyperparams are not JSON ({error})") from None
+    if not isinstance(base, dict) or not is_data(base):
+        raise ConfigError(f"study {study.study_name!r}: its base_hyperparams are not a mapping of data")
+    validate_entry(algo, base)  # the study's own entry first: a code string there is refused, not merged away
     base_policy_kwargs = base.get("policy_kwargs")
     if isinstance(base_policy_kwargs, str):
         base_policy_kwargs = parse_literal(base_policy_kwargs)
-    entry = {**base, **with_base_policy_kwargs(base_policy_kwargs, CONVERTERS[study.user_attrs["algo"]](trial.params))}
+    try:
+        converted = CONVERTERS[algo](trial.params)
+    except (KeyError, TypeError, ValueError) as error:
+        raise ConfigError(
+            f"trial #{trial.number} of {study.study_name!r} lacks a parameter of {algo} ({error})"
+        ) from None
+    entry = {**base, **with_base_policy_kwargs(base_policy_kwargs, converted)}
     if not is_data(entry.get("policy_kwargs")):  # it holds names such as nn.ReLU: written back as text
         entry["policy_kwargs"] = literal_text(entry["policy_kwargs"])
-    return to_plain(entry)
+    entry = to_plain(entry)
+    validate_entry(algo, entry)
+    return entry
+
+
+def validate_entry(algo: str, entry: dict[str, Any]) -> None:
+    """Read ``entry`` as ``sb3-maxent train`` will (keys of the algorithm, values as data, the keys rl_zoo3
+    evaluates or imports checked): an export never writes what training from it would refuse or run."""
+    from sb3_maxent.zoo.hyperparams import check_keys, convert_hyperparams
+    from sb3_maxent.zoo.registry import algo_class
+
+    check_keys(algo_class(algo), entry)
+    convert_hyperparams(entry)
 
 
 def export(study: optuna.Study, top: int = 1) -> list[str]:
@@ -302,7 +330,9 @@ def export(study: optuna.Study, top: int = 1) -> list[str]:
     if not complete:
         raise ValueError(f"study {study.study_name!r} has no complete trial to export")
     complete.sort(key=lambda t: t.value, reverse=True)
-    env_id = study.user_attrs["env_id"]
+    env_id = study.user_attrs.get("env_id")
+    if not isinstance(env_id, str) or not env_id:
+        raise ValueError(f"study {study.study_name!r} records no env id (env_id {env_id!r})")
     documents = []
     for trial in complete[:top]:
         entry = trial_entry(study, trial)
