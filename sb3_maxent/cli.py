@@ -67,6 +67,7 @@ def train(args: argparse.Namespace) -> int:
     from sb3_maxent.zoo.exp_manager import MaxEntExperimentManager
 
     _algo_class(args.algo)
+    _check_timesteps(args.n_timesteps)
     _set_threads(args.num_threads)
     _check_env(args.env)
     if getattr(args, "optimize_hyperparameters", False):
@@ -115,6 +116,12 @@ def train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_timesteps(n_timesteps: int) -> None:
+    """``-n``: steps >= 1, or rl_zoo3's -1 (the config's ``n_timesteps``)."""
+    if n_timesteps != -1 and n_timesteps < 1:
+        raise UsageError(f"-n/--n-timesteps must be an integer >= 1 (or -1: the config's), got {n_timesteps}")
+
+
 def _set_threads(num_threads: int) -> None:
     if num_threads > 0:
         import torch as th
@@ -138,7 +145,9 @@ def tune(args: argparse.Namespace) -> int:
     from sb3_maxent.zoo import tuning
 
     _algo_class(args.algo)
+    _check_timesteps(args.n_timesteps)
     _check_env(args.env)
+    _reachable_storage(args)
     options = {
         "algo": args.algo,
         "env": args.env,
@@ -171,12 +180,27 @@ def tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reachable_storage(args: argparse.Namespace) -> str:
+    """The storage URL of ``--storage`` (or SQLite in the log folder), connected to once: exit 2 with one line
+    when it is malformed or unreachable. The URL is never echoed with its password."""
+    from sb3_maxent.zoo import tuning
+
+    try:
+        url = tuning.storage_url(args.storage, args.log_folder, args.algo)
+        tuning.check_reachable(url)
+    except tuning.StorageUnreachableError as error:
+        raise UsageError(str(error)) from None
+    except Exception as error:  # SQLAlchemy's URL parser: the URL itself is malformed (not echoed: secrets)
+        raise UsageError(f"--storage is not a valid database URL ({type(error).__name__})") from None
+    return url
+
+
 def export(args: argparse.Namespace) -> int:
     import optuna
 
     from sb3_maxent.zoo import tuning
 
-    url = tuning.storage_url(args.storage, args.log_folder, args.algo)
+    url = _reachable_storage(args)
     name = args.study_name or f"{args.algo}-{args.env}"
     try:
         study = optuna.load_study(study_name=name, storage=url)
@@ -438,7 +462,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except (UsageError, ConfigError, ModelLoadError) as error:
-        print(f"sb3-maxent {args.command}: error: {error}", file=sys.stderr)
+        print(f"sb3-maxent {args.command}: error: {' '.join(str(error).split())}", file=sys.stderr)  # one line
         return 2
     except NonFiniteValueError as error:
         print(f"sb3-maxent {args.command}: training stopped: {error}", file=sys.stderr)

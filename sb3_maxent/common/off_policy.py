@@ -595,10 +595,43 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             dict(buffer.observations) if isinstance(buffer, DictReplayBuffer) else {"observations": buffer.observations}
         )
         arrays.update(actions=buffer.actions, rewards=buffer.rewards)
+        self._check_replay_buffer_layout(buffer, path)
         filled = buffer.buffer_size if buffer.full else buffer.pos
         for name, array in arrays.items():
             if np.issubdtype(array.dtype, np.floating) and not np.isfinite(array[:filled]).all():
                 raise ModelLoadError(path, f"{part}/{name}", "it contains NaN or inf values.")
+
+    def _check_replay_buffer_layout(self, buffer: ReplayBuffer, path: Any) -> None:
+        """Every array of the buffer has the shape ``(buffer_size, n_envs, ...)`` and a numeric dtype that its
+        space implies, and ``pos``/``full`` fit ``buffer_size``: a buffer that looks right outside but not inside
+        would fail later in ``learn`` with a bare ``IndexError`` or ``ValueError``."""
+        part = "replay buffer"
+        size = buffer.buffer_size
+        if not (isinstance(size, int) and size >= 1 and isinstance(buffer.full, (bool, np.bool_))):
+            raise ModelLoadError(path, part, f"buffer_size={size!r} and full={buffer.full!r} are not valid.")
+        if not (isinstance(buffer.pos, (int, np.integer)) and 0 <= buffer.pos < size):
+            raise ModelLoadError(path, part, f"its position pos={buffer.pos!r} is outside [0, buffer_size={size}).")
+        lead = (size, buffer.n_envs)
+        expected: dict[str, tuple[Any, tuple[int, ...]]] = {}
+        obs_shape = get_obs_shape(self.observation_space)
+        names = ["observations"] + ([] if buffer.optimize_memory_usage else ["next_observations"])
+        for name in names:
+            if isinstance(obs_shape, dict):
+                for key, shape in obs_shape.items():
+                    space = self.observation_space[key]  # type: ignore[index]
+                    expected[f"{name}/{key}"] = (getattr(buffer, name, {}).get(key), (*lead, *shape), space.dtype)
+            else:
+                expected[name] = (getattr(buffer, name, None), (*lead, *obs_shape), self.observation_space.dtype)
+        expected["actions"] = (buffer.actions, (*lead, get_action_dim(self.action_space)), None)
+        for name in ("rewards", "dones", "timeouts"):
+            expected[name] = (getattr(buffer, name, None), lead, np.float32)
+        for name, (array, shape, dtype) in expected.items():
+            if not isinstance(array, np.ndarray) or array.shape != shape:
+                found = array.shape if isinstance(array, np.ndarray) else type(array).__name__
+                raise ModelLoadError(path, f"{part}/{name}", f"it has shape {found}, expected {shape}.")
+            if array.dtype.kind not in "biuf" or (dtype is not None and array.dtype != np.dtype(dtype)):
+                want = np.dtype(dtype) if dtype is not None else "a numeric dtype"
+                raise ModelLoadError(path, f"{part}/{name}", f"it has dtype {array.dtype}, expected {want}.")
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts = ["policy", "actor.optimizer", "critic.optimizer"]

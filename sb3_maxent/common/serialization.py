@@ -39,6 +39,8 @@ from typing import Any
 import numpy as np
 import torch as th
 
+from sb3_maxent.common.ranges import range_error
+
 PathOrFile = str | pathlib.Path | io.BufferedIOBase
 
 _TRUSTED_PACKAGES = ("gymnasium", "stable_baselines3", "sb3_contrib", "sb3_maxent", "torch", "numpy")
@@ -73,6 +75,10 @@ _SAFE_FUNCTIONS = {
 }
 
 _user_safe_globals: dict[tuple[str, str], Any] = {}
+
+#: The largest member of a model zip that is inflated (declared size, checked before reading): 1 GiB. A zip bomb
+#: (a small file declaring a huge member) is refused; unused members are never read. Raise it for larger models.
+MAX_MEMBER_BYTES = 1 << 30
 
 
 class ModelLoadError(Exception):
@@ -264,6 +270,7 @@ class ModelArchive:
         self.raw = read_bytes(path, ".zip")
         self.custom_objects = dict(custom_objects or {})
         self.params: dict[str, Any] = {}
+        self.entries: dict[str, Any] = {}  # the JSON (not pickled) entries of ``data``
         self.pytorch_variables: dict[str, Any] | None = None
         try:
             archive = zipfile.ZipFile(io.BytesIO(self.raw))
@@ -274,13 +281,23 @@ class ModelArchive:
             for member in self.REQUIRED:
                 if member not in names:
                     raise ModelLoadError(path, member, "this member is missing: the file is incomplete.")
-            members = {name: self._read_member(archive, name) for name in names}
+            # only what SB3's load uses: the data and the tensor files (an unknown member is never inflated)
+            needed = [name for name in names if name == "data" or os.path.splitext(name)[1] == ".pth"]
+            members = {name: self._read_member(archive, name) for name in needed}
         self.data = self._decode_data(members["data"], trusted) if decode_data else {}
         for name, content in members.items():
             if os.path.splitext(name)[1] == ".pth":
                 self._load_tensors(name, content, device)
 
     def _read_member(self, archive: zipfile.ZipFile, name: str) -> bytes:
+        size = archive.getinfo(name).file_size
+        if size > MAX_MEMBER_BYTES:
+            raise ModelLoadError(
+                self.path,
+                name,
+                f"this member declares {size} bytes, more than the limit of {MAX_MEMBER_BYTES} "
+                "(sb3_maxent.common.serialization.MAX_MEMBER_BYTES); it was not inflated.",
+            )
         try:
             return archive.read(name)  # checks the member's CRC-32: a flipped byte fails here
         except (zipfile.BadZipFile, OSError, EOFError, ValueError, RuntimeError) as error:
@@ -294,6 +311,12 @@ class ModelArchive:
             raise ModelLoadError(self.path, "data", f"it is not valid JSON ({error}).") from error
         if not isinstance(entries, dict):
             raise ModelLoadError(self.path, "data", "it is not a JSON object.")
+        self.entries = {k: v for k, v in entries.items() if not (isinstance(v, dict) and ":serialized:" in v)}
+        # gamma "0.99" or batch_size 0 would fail later in learn, bare (SB3 itself allows batch > buffer)
+        message = range_error(self.entries, relations=False)
+        if message is not None:
+            key = next((k for k in self.entries if message.startswith(f"{k} ")), "hyperparameters")
+            raise ModelLoadError(self.path, f"data/{key}", f"the saved value is not valid: {message}.")
         decoded = {}
         for key, item in entries.items():
             if key in self.custom_objects or not (isinstance(item, dict) and ":serialized:" in item):
@@ -419,6 +442,29 @@ class SafePolicyLoadMixin:
         return load_policy(cls, path, device, trusted)
 
 
+def _check_statistics_shapes(wrapper: Any, venv: Any, path: Any, part: str) -> None:
+    """The observation statistics have the env's observation shapes (numpy would broadcast a (1,) mean silently)."""
+    from gymnasium import spaces
+
+    if not getattr(wrapper, "norm_obs", False):
+        return
+    space = venv.observation_space
+    if isinstance(space, spaces.Dict):
+        keys = wrapper.norm_obs_keys or list(space.spaces)
+        shapes = {key: space.spaces[key].shape for key in keys if key in space.spaces}
+        if set(shapes) != set(keys) or not isinstance(wrapper.obs_rms, dict):
+            raise ModelLoadError(path, part, f"it normalizes the keys {keys}; the env has {list(space.spaces)}.")
+        pairs = [(f"obs_rms/{key}", wrapper.obs_rms.get(key), shape) for key, shape in shapes.items()]
+    else:
+        pairs = [("obs_rms", wrapper.obs_rms, space.shape)]
+    for name, rms, shape in pairs:
+        if rms is None or np.shape(rms.mean) != tuple(shape):
+            found = None if rms is None else np.shape(rms.mean)
+            raise ModelLoadError(
+                path, f"{part}/{name}", f"the statistics have shape {found}, the env's observations {shape}."
+            )
+
+
 def load_vec_normalize(path: PathOrFile, venv: Any, trusted: bool = False) -> Any:
     """``VecNormalize.load(path, venv)`` through the allow-list unpickler, with its statistics checked.
 
@@ -446,6 +492,11 @@ def load_vec_normalize(path: PathOrFile, venv: Any, trusted: bool = False) -> An
             raise ModelLoadError(path, f"{part}/{name}", "the running statistics are missing.")
         if not (np.isfinite(rms.mean).all() and np.isfinite(rms.var).all() and np.isfinite(rms.count)):
             raise ModelLoadError(path, f"{part}/{name}", "the running statistics contain NaN or inf values.")
+        if np.shape(rms.mean) != np.shape(rms.var) or (np.asarray(rms.var) < 0).any() or not rms.count > 0:
+            raise ModelLoadError(
+                path, f"{part}/{name}", "the running statistics need mean and var of one shape, var >= 0, count > 0."
+            )
+    _check_statistics_shapes(wrapper, venv, path, part)
     wrapper.venv = None  # set_venv refuses a wrapper that already has one
     try:
         wrapper.set_venv(venv)

@@ -11,8 +11,10 @@ callbacks, the objective, is rl_zoo3's):
 - VecNormalize statistics are read only when the config normalizes and ``-i`` names a trained agent, from
   ``<dir of the agent>/<env>/vecnormalize.pkl``, through the package's safe loader (rl_zoo3 unpickles
   ``./<env>/vecnormalize.pkl`` with plain pickle whenever it exists, even when the config does not normalize),
-- :meth:`objective` stores why a trial failed or was pruned on the trial (``fail_reason``) and turns a
-  NaN or infinite result into a failure, so it can never become the best trial.
+- :meth:`objective` stores why a trial failed or was pruned on the trial (``fail_reason``), and turns a
+  trial whose training diverged (rl_zoo3 prunes those) or whose result is NaN or infinite into a failure
+  (reason ``diverged: ...``), so it can never become the best trial; it still counts toward
+  ``--max-total-trials``.
 """
 
 from __future__ import annotations
@@ -34,6 +36,10 @@ from sb3_maxent.zoo.samplers import with_base_policy_kwargs
 
 class NonFiniteObjectiveError(RuntimeError):
     """A trial's evaluation return was NaN or infinite."""
+
+
+class TrialDivergedError(RuntimeError):
+    """A trial's training diverged (NaN or inf in the losses or actions): the trial fails, it is not pruned."""
 
 
 class MaxEntExperimentManager(ExperimentManager):
@@ -146,8 +152,13 @@ class MaxEntExperimentManager(ExperimentManager):
             value = super().objective(trial)
         except optuna.TrialPruned as pruned:
             cause = pruned.__cause__
-            reason = f"{type(cause).__name__}: {cause}" if cause is not None else "pruned by the pruner"
-            trial.set_user_attr("fail_reason", f"pruned: {reason}"[:1000])
+            if cause is not None:
+                # rl_zoo3 prunes a trial whose training raised ValueError or AssertionError (NaN in the losses,
+                # a non-finite action): that trial diverged, and it fails with the reason instead
+                reason = f"diverged: {type(cause).__name__}: {cause}"
+                trial.set_user_attr("fail_reason", reason[:1000])
+                raise TrialDivergedError(reason) from cause
+            trial.set_user_attr("fail_reason", "pruned: pruned by the pruner")
             raise
         except Exception as error:
             trial.set_user_attr("fail_reason", f"{type(error).__name__}: {error}"[:1000])
@@ -155,6 +166,6 @@ class MaxEntExperimentManager(ExperimentManager):
         finally:
             hyperparams_opt.HYPERPARAMS_SAMPLER[self.algo] = sampler
         if not math.isfinite(value):
-            trial.set_user_attr("fail_reason", f"the evaluation return was {value}")
+            trial.set_user_attr("fail_reason", f"diverged: the evaluation return was {value}")
             raise NonFiniteObjectiveError(f"trial {trial.number}: the evaluation return was {value}")
         return value

@@ -17,6 +17,7 @@ from typing import Any
 
 import yaml
 
+from sb3_maxent.common.ranges import range_error
 from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
 
 
@@ -162,6 +163,16 @@ def learning_rate_schedule(spec: str) -> AnnealedValue:
         raise ConfigError(str(error)) from None
 
 
+def _yaml_reason(error: yaml.YAMLError) -> str:
+    """PyYAML's multi-line message as one line: where, and what (a Python tag says it is refused)."""
+    mark = getattr(error, "problem_mark", None) or getattr(error, "context_mark", None)
+    problem = getattr(error, "problem", None) or str(error)
+    if isinstance(error, yaml.constructor.ConstructorError) and "python/" in str(error):
+        problem = "Python tags (!!python/...) are refused: configs are data"
+    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+    return where + " ".join(str(problem).split())
+
+
 def read_entry(path: str | Path, env_id: str, is_atari: bool = False) -> dict[str, Any]:
     """The raw entry for ``env_id`` in a hyperparameter file (data, nothing converted).
 
@@ -174,7 +185,7 @@ def read_entry(path: str | Path, env_id: str, is_atari: bool = False) -> dict[st
         try:
             configs = yaml.load(file, Loader=_ConfigLoader) or {}  # noqa: S506 (a SafeLoader subclass)
         except yaml.YAMLError as error:
-            raise ConfigError(f"{path} is not valid YAML: {error}") from None
+            raise ConfigError(f"{path} is not valid YAML: {_yaml_reason(error)}") from None
     if not isinstance(configs, dict):
         raise ConfigError(f"{path} must map env ids to hyperparameters")
     for key in (env_id, "atari" if is_atari else None, "default"):
@@ -332,6 +343,14 @@ def _is_config_data(value: Any) -> bool:
     return is_data(value) or any(value is obj for obj in _allowed_names().values())
 
 
+def check_ranges(hyperparams: dict[str, Any]) -> None:
+    """The ranges of :func:`sb3_maxent.common.ranges.range_error` (gamma and tau in [0, 1], the learning rate > 0,
+    sizes and steps >= 1, ``batch_size <= buffer_size``, ``net_arch`` of positive widths), as a ConfigError."""
+    message = range_error(hyperparams)
+    if message is not None:
+        raise ConfigError(message)
+
+
 def convert_hyperparams(hyperparams: dict[str, Any]) -> dict[str, Any]:
     """Turn values written as text (in a YAML file or on the command line) into constructor arguments.
 
@@ -339,7 +358,8 @@ def convert_hyperparams(hyperparams: dict[str, Any]) -> dict[str, Any]:
     - ``learning_rate`` strings: :func:`learning_rate_schedule`,
     - ``replay_buffer_class``: a class name from an allow-list (SB3's and the package's buffers),
     - whole floats for integer arguments (``1e5`` steps) become ints,
-    - the keys rl_zoo3 evaluates must then be data (:func:`check_evaluated_keys`).
+    - the keys rl_zoo3 evaluates must then be data (:func:`check_evaluated_keys`), and the values lie in their
+      ranges (:func:`check_ranges`).
     """
     hyperparams = dict(hyperparams)
     for key in ("policy_kwargs", "normalize", "replay_buffer_kwargs", "monitor_kwargs", "env_kwargs"):
@@ -367,4 +387,5 @@ def convert_hyperparams(hyperparams: dict[str, Any]) -> dict[str, Any]:
         if isinstance(hyperparams.get(key), float) and hyperparams[key].is_integer():
             hyperparams[key] = int(hyperparams[key])
     check_evaluated_keys(hyperparams)
+    check_ranges(hyperparams)
     return hyperparams

@@ -13,8 +13,8 @@
   other machines join with the same ``--storage`` and ``--study-name``. Re-running a command resumes
   the study.
 - **Budget.** ``--n-trials`` trials per worker, as in rl_zoo3; ``--max-total-trials B`` stops every
-  worker once B trials of the study are complete, pruned or running (a trial started beyond B by a race
-  between workers fails at once with the reason ``budget reached``).
+  worker once B trials of the study are complete, pruned, running or failed by diverging (a trial started
+  beyond B by a race between workers fails at once with the reason ``budget reached``).
 - **Dead workers.** Heartbeats are on (``--heartbeat-interval``, ``--grace-period``): a trial whose
   worker stopped beating (killed, machine lost) is marked failed by the next worker and retried once
   with the same parameters.
@@ -48,8 +48,51 @@ PASSWORD_ENV = "SB3_MAXENT_STORAGE_PASSWORD"  # noqa: S105 (the name of the vari
 LIVE_STATES = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING)
 
 
+def counted_trials(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
+    """The trials that count toward ``--max-total-trials``: complete, pruned, running, and failed by diverging
+    (a diverged trial spent its budget; a crashed or budget-refused one did not)."""
+    trials = study.get_trials(deepcopy=False)
+    return [
+        t
+        for t in trials
+        if t.state in LIVE_STATES
+        or (t.state == TrialState.FAIL and str(t.user_attrs.get("fail_reason", "")).startswith("diverged"))
+    ]
+
+
 class BudgetReached(RuntimeError):
     """The study already has ``max_total_trials`` live trials."""
+
+
+class StorageUnreachableError(RuntimeError):
+    """The optuna storage cannot be connected to (the message carries the redacted URL and the reason)."""
+
+
+def check_reachable(url: str, timeout: int = 10) -> None:
+    """Connect once to a database storage, so that an unreachable server is one line, not a traceback after
+    retries. SQLite files are created on demand and need no check.
+
+    :raises StorageUnreachableError: with the URL's password replaced by ``***``
+    """
+    if url.startswith("sqlite"):
+        return
+    from sqlalchemy import create_engine, exc
+    from sqlalchemy.engine import make_url
+
+    password = make_url(url).password
+    connect_args = {"connect_timeout": timeout} if url.startswith("postgresql") else {}
+    engine = create_engine(url, connect_args=connect_args)
+    try:
+        with engine.connect():
+            pass
+    except exc.SQLAlchemyError as error:
+        lines = str(getattr(error, "orig", None) or error).strip().splitlines() or [type(error).__name__]
+        reason = " ".join(lines[0].split())
+        if password:
+            reason = reason.replace(str(password), "***")
+        raise StorageUnreachableError(f"cannot connect to the storage {redact(url)}: {reason}") from None
+    finally:
+        engine.dispose()
 
 
 def redact(url: str) -> str:
@@ -210,7 +253,7 @@ def run_worker(options: dict[str, Any], worker: int = 0, manager: Any = None) ->
             trial.set_user_attr("retry_of", retried)
             trial.set_user_attr("retry_reason", f"trial {retried} failed: {STALE_REASON}")
         if max_total is not None:
-            earlier = [t for t in study.get_trials(deepcopy=False, states=LIVE_STATES) if t.number < trial.number]
+            earlier = [t for t in counted_trials(study) if t.number < trial.number]
             if len(earlier) >= max_total:
                 trial.set_user_attr("fail_reason", f"budget reached: {max_total} trials already live")
                 raise BudgetReached(f"the study already has {max_total} trials")
@@ -223,7 +266,7 @@ def run_worker(options: dict[str, Any], worker: int = 0, manager: Any = None) ->
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
                 optuna.storages.fail_stale_trials(study)  # a dead worker's trial must not hold the budget
-            if len(study.get_trials(deepcopy=False, states=LIVE_STATES)) >= max_total:
+            if len(counted_trials(study)) >= max_total:
                 break
         study.optimize(objective, n_trials=1, catch=(Exception,), gc_after_trial=True)
         ran += 1
@@ -246,6 +289,7 @@ def tune(options: dict[str, Any]) -> optuna.Study:
     """Create or resume the study, run ``n_jobs`` worker processes on it, print and write the report."""
     url = storage_url(options.get("storage"), options["log_folder"], options["algo"])
     options = {**options, "study_name": options.get("study_name") or f"{options['algo']}-{options['env']}"}
+    check_reachable(url)
     print(f"Study {options['study_name']!r} on {redact(url)}")
     manager = _options_manager(options, url, worker=0)
     study = create_study(options, url, manager)
