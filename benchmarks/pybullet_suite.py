@@ -19,6 +19,8 @@ Groups of variants (``--groups``), in the order runs are made:
   samples), an ensemble of 3.
 - ``algorithms`` (docs/modules/maxent_sac.md): MaxEntSAC with OAC, DSPG (4 action samples), SQL
   (alpha 0.1, its default).
+- ``dspg`` (docs/modules/dspg.md): DSPG with the clip on the mean's gradient (before 0.6) or the summed
+  objective's (the authors'), with a per-state baseline, and with the authors' 100 action samples.
 
 Runs go group by group (in ``--groups`` order), then seed by seed over tasks and variants, so a
 cut-off suite still has whole seeds of the first groups. Each run evaluates ``--eval-episodes``
@@ -85,6 +87,13 @@ GROUPS: dict[str, dict[str, tuple[type, dict[str, Any]]]] = {
         "MaxEntSAC OAC": (MaxEntSAC, {"exploration": "oac"}),
         "DSPG": (DSPG, {"n_action_samples": 4}),
         "SQL": (SQL, {"ent_coef": 0.1}),
+    },
+    # docs/modules/dspg.md: which of the authors' choices moves DSPG on a PyBullet task (issue 16)
+    "dspg": {
+        "DSPG clip mean (< 0.6)": (DSPG, {"n_action_samples": 10, "clip_objective": "mean"}),
+        "DSPG clip sum (authors')": (DSPG, {"n_action_samples": 10}),
+        "DSPG clip sum + baseline": (DSPG, {"n_action_samples": 10, "baseline": True}),
+        "DSPG clip sum, 100 samples": (DSPG, {"n_action_samples": 100}),
     },
 }
 VARIANTS = {name: spec for group in GROUPS.values() for name, spec in group.items()}
