@@ -98,7 +98,7 @@ def train(args: argparse.Namespace) -> int:
     try:
         model, _ = manager.setup_experiment()
     except (TypeError, ValueError) as error:
-        if isinstance(error, (ConfigError, NonFiniteValueError)):
+        if isinstance(error, (ConfigError, NonFiniteValueError, ModelLoadError)):
             raise
         raise UsageError(f"bad hyperparameter for {args.algo}: {error}") from None
     print(f"Training {args.algo} on {args.env} for {manager.n_timesteps} steps; saving to {manager.save_path}")

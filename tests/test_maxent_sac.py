@@ -9,7 +9,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import FakeImageEnv, SimpleMultiObsEnv
 
-from sb3_maxent import MaxEntSAC
+from sb3_maxent import DSPG, SQL, MaxEntSAC
 
 SMALL = dict(buffer_size=500, learning_starts=100, batch_size=32, policy_kwargs=dict(net_arch=[32]))
 
@@ -120,3 +120,37 @@ def test_callers_policy_kwargs_are_not_modified():
     policy_kwargs = dict(net_arch=[8])
     MaxEntSAC("MlpPolicy", "Pendulum-v1", policy_kwargs=policy_kwargs)
     assert policy_kwargs == dict(net_arch=[8])
+
+
+class _ShapedActionEnv(gym.Env):
+    """Box actions of any shape; step() checks it receives the space's shape (SB3's test_spaces shapes)."""
+
+    observation_space = spaces.Box(-1.0, 1.0, (3,))
+
+    def __init__(self, shape):
+        self.action_space = spaces.Box(-1.0, 1.0, shape)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(3, dtype=np.float32), {}
+
+    def step(self, action):
+        assert action.shape == self.action_space.shape, action.shape
+        return np.zeros(3, dtype=np.float32), float(-np.sum(action**2)), False, False, {}
+
+
+@pytest.mark.parametrize("shape", [(1,), (2,), (2, 2), (3, 1, 2)])
+@pytest.mark.parametrize(
+    "algo, kwargs",
+    [(MaxEntSAC, {}), (MaxEntSAC, {"exploration": "oac"}), (MaxEntSAC, {"use_sde": True}), (DSPG, {}), (SQL, {})],
+)
+def test_every_box_shape_collects_and_predicts(algo, kwargs, shape):
+    model = algo(
+        "MlpPolicy", _ShapedActionEnv(shape), learning_starts=10, buffer_size=100, batch_size=8,
+        policy_kwargs=dict(net_arch=[8]), seed=0, **kwargs,
+    )  # fmt: skip
+    model.learn(30)  # past learning_starts: the direct sampling path collects
+    action, _ = model.predict(np.zeros(3, dtype=np.float32))
+    assert action.shape == shape
+    actions, _ = model.predict(np.zeros((4, 3), dtype=np.float32))
+    assert actions.shape == (4, *shape)

@@ -6,15 +6,16 @@ import contextlib
 import copy
 import io
 import pathlib
+import warnings
 from collections import defaultdict
 from collections.abc import Iterator
-from typing import Any, TypeVar
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import maybe_make_env
-from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
+from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
 from stable_baselines3.common.save_util import recursive_getattr
@@ -158,12 +159,27 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
     def _setup_model(self) -> None:
         self._check_action_space(self.action_space)  # again: load() builds the model without an env
         self.entropy_measure = make_entropy_measure(self.entropy, self.entropic_index, self.order)
-        super()._setup_model()
+        with warnings.catch_warnings():
+            if self._n_step_buffer_is_set_up():  # a reloaded n-step model: SB3's warning would be false
+                warnings.filterwarnings(
+                    "ignore", message=r"`n_steps=\d+` is ignored because a custom", category=UserWarning
+                )
+            super()._setup_model()
         self._create_aliases()
         self._setup_ensemble()
         self._batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
         self._batch_norm_stats_target = get_parameters_by_name(self.critic_target, ["running_"])
         self._setup_temperature()
+
+    def _n_step_buffer_is_set_up(self) -> bool:
+        """Whether ``replay_buffer_class`` is SB3's ``NStepReplayBuffer`` with this model's ``n_steps`` and
+        ``gamma``: what SB3 itself set up from ``n_steps``, and saved (SB3 then warns, wrongly, on load)."""
+        kwargs = self.replay_buffer_kwargs or {}
+        return (
+            self.replay_buffer_class is NStepReplayBuffer
+            and kwargs.get("n_steps") == self.n_steps
+            and kwargs.get("gamma") == self.gamma
+        )
 
     def _create_aliases(self) -> None:
         self.actor = self.policy.actor
@@ -465,6 +481,8 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         :param custom_objects: as in SB3: entries of ``data`` to replace instead of decoding them
         """
         archive = ModelArchive(path, device=get_device(device), trusted=trusted, custom_objects=custom_objects)
+        if isinstance(kwargs.get("policy_kwargs"), dict):
+            kwargs["policy_kwargs"] = cls._with_added_policy_kwargs(kwargs["policy_kwargs"], archive)
         try:
             model = super().load(
                 io.BytesIO(archive.raw),
@@ -478,9 +496,29 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         except ModelLoadError as error:
             raise ModelLoadError(path, error.part, error.reason) from error
         except (KeyError, ValueError, RuntimeError, TypeError, AttributeError, AssertionError) as error:
+            if isinstance(error.__context__, ModelLoadError):  # SB3's legacy-DQN patch failed on our error
+                context = error.__context__
+                raise ModelLoadError(path, context.part, context.reason) from error
             raise ModelLoadError(path, "model", f"{type(error).__name__}: {error}") from error
         model._check_variables(path)
         return model
+
+    #: keys the algorithm writes into its own copy of ``policy_kwargs`` (SB3's OffPolicyAlgorithm adds ``use_sde``)
+    ADDED_POLICY_KWARGS: ClassVar[tuple[str, ...]] = ("use_sde",)
+
+    @classmethod
+    def _with_added_policy_kwargs(cls, given: dict[str, Any], archive: ModelArchive) -> dict[str, Any]:
+        """The caller's ``policy_kwargs`` plus the keys the algorithm added itself when it was saved, so that SB3's
+        ``load`` does not report them as a difference (SB3 writes them into the caller's own dict; the package
+        copies it first, so the caller's dict never has them)."""
+        stored = archive.entries.get("policy_kwargs", archive.data.get("policy_kwargs"))
+        if not isinstance(stored, dict):
+            return given
+        merged = dict(given)
+        for key in cls.ADDED_POLICY_KWARGS:
+            if key in stored and key not in merged:
+                merged[key] = stored[key]
+        return merged
 
     def _expected_variable_shapes(self) -> dict[str, tuple[int, ...]]:
         """Shapes of the plain tensors saved beside the state dicts (SB3 assigns them without a check)."""

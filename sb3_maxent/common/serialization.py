@@ -81,15 +81,17 @@ _user_safe_globals: dict[tuple[str, str], Any] = {}
 MAX_MEMBER_BYTES = 1 << 30
 
 
-class ModelLoadError(Exception):
+class ModelLoadError(ValueError):
     """A file could not be loaded: it is damaged, incomplete, of the wrong shape, or not safe to unpickle.
 
     :param path: the file (or ``"<file object>"``)
     :param part: which part of it failed, e.g. ``"data/observation_space"`` or ``"policy.pth"``
     :param reason: what is wrong and, where there is one, what to do
 
-    It derives from ``Exception``, not ``ValueError``: SB3's ``load`` catches ``ValueError`` from
-    ``set_parameters`` to patch legacy DQN files, which would hide the reason.
+    It derives from ``ValueError``, the exception SB3 raises in the same places (``set_parameters`` with bad
+    names, SB3's ``test_save_load``), so both ``except ModelLoadError`` and ``except ValueError`` work. SB3's
+    ``load`` catches a ``ValueError`` from ``set_parameters`` to patch legacy DQN files and re-raises it
+    otherwise; the package's ``load`` then reports the original error.
     """
 
     def __init__(self, path: Any, part: str, reason: str):
@@ -132,6 +134,7 @@ def _safe_bases() -> tuple[type, ...]:
     from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
     from stable_baselines3.common.utils import ConstantSchedule, FloatSchedule, LinearSchedule
     from stable_baselines3.common.vec_env.vec_normalize import VecNormalize
+    from stable_baselines3.her.goal_selection_strategy import GoalSelectionStrategy
 
     from sb3_maxent.common.buffers import SumTree
     from sb3_maxent.common.schedules import AnnealedValue
@@ -146,6 +149,7 @@ def _safe_bases() -> tuple[type, ...]:
         VecNormalize,
         TrainFreq,
         TrainFrequencyUnit,
+        GoalSelectionStrategy,  # an Enum of HerReplayBuffer
         FloatSchedule,
         LinearSchedule,
         ConstantSchedule,

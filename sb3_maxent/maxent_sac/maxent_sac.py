@@ -277,9 +277,12 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
         elif self.use_sde or self.n_policies > 1 or not isinstance(self._last_obs, np.ndarray):
             return super()._sample_action(learning_starts, action_noise, n_envs)
         else:
-            # SB3 stores scale(unscale(a)): the same float round trip keeps the stored actions bit for bit SB3's
-            unscaled_action = self.policy.unscale_action(self._policy_sample(self._last_obs))
+            # SB3 stores scale(unscale(a)): the same float round trip keeps the stored actions bit for bit SB3's;
+            # the actor's output is flat, (n_envs, D), and SB3's predict gives the space's shape, e.g. (n, 2, 2)
+            sample = self._policy_sample(self._last_obs).reshape((-1, *self.action_space.shape))  # type: ignore[misc]
+            unscaled_action = self.policy.unscale_action(sample)
             scaled_action = self.policy.scale_action(unscaled_action)
+        scaled_action = scaled_action.reshape((-1, *self.action_space.shape))  # type: ignore[misc]
         if action_noise is not None:
             scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
         return self.policy.unscale_action(scaled_action), scaled_action
