@@ -19,7 +19,7 @@ Groups of variants (``--groups``), in the order runs are made:
   samples), an ensemble of 3.
 - ``algorithms`` (docs/modules/maxent_sac.md): MaxEntSAC with OAC, DSPG (4 action samples), SQL
   (alpha 0.1, its default).
-- ``dspg`` (docs/modules/dspg.md): DSPG with the clip on the mean's gradient (before 0.6) or the summed
+- ``dspg`` (docs/modules/dspg.md): DSPG with the clip on the mean's gradient (earlier builds) or the summed
   objective's (the authors'), with a per-state baseline, and with the authors' 100 action samples.
 
 Runs go group by group (in ``--groups`` order), then seed by seed over tasks and variants, so a
@@ -90,7 +90,7 @@ GROUPS: dict[str, dict[str, tuple[type, dict[str, Any]]]] = {
     },
     # docs/modules/dspg.md: which of the authors' choices moves DSPG on a PyBullet task (issue 16)
     "dspg": {
-        "DSPG clip mean (< 0.6)": (DSPG, {"n_action_samples": 10, "clip_objective": "mean"}),
+        "DSPG clip mean (earlier)": (DSPG, {"n_action_samples": 10, "clip_objective": "mean"}),
         "DSPG clip sum (authors')": (DSPG, {"n_action_samples": 10}),
         "DSPG clip sum + baseline": (DSPG, {"n_action_samples": 10, "baseline": True}),
         "DSPG clip sum, 100 samples": (DSPG, {"n_action_samples": 100}),

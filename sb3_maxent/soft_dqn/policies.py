@@ -35,7 +35,7 @@ class SoftDQNPolicy(SafePolicyLoadMixin, DQNPolicy):
         self.alpha.fill_(float(value))
 
     def _load_from_state_dict(self, state_dict: dict[str, Any], prefix: str, *args: Any, **kwargs: Any) -> None:
-        # policies saved before the temperature was part of the state (version < 0.6) keep the current alpha
+        # policies saved before the temperature was part of the state keep the current alpha
         state_dict.setdefault(prefix + "alpha", self.alpha.detach().clone())
         super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
