@@ -29,7 +29,7 @@ import gymnasium as gym
 import numpy as np
 
 from benchmarks.run import DEFAULT_OUT
-from benchmarks.suites import PUBLISHED, SUITES, Suite, variant_names
+from benchmarks.suites import PUBLISHED, PYBULLET_COMMON, SUITES, Suite, variant_names
 from sb3_maxent.envs import register_env_package
 
 RANDOM_SCORES = DEFAULT_OUT / "random_scores.csv"
@@ -277,6 +277,18 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         f"({BOOTSTRAP_REPS} resamples) and the probability of improvement over the baseline.",
         "",
         "Random-policy returns: " + ", ".join(f"{k} {v:.1f}" for k, v in random_scores.items()) + ".",
+        "",
+        "Settings. PyBullet: every variant runs rl_zoo3's PyBullet SAC values ("
+        + ", ".join(f"{k} {v}" for k, v in PYBULLET_COMMON.items() if k != "policy_kwargs")
+        + f"), with networks {PYBULLET_COMMON['policy_kwargs']['net_arch']} instead of the zoo's [400, 300] (a 2-core "
+        "CPU runs those about 4x slower) and without gSDE (DSPG, SQL and the sampled Tsallis estimate need the plain "
+        "Gaussian actor); SQL uses its constant temperature 0.1, DSPG its defaults (10 action samples, the authors' "
+        "clip of the summed objective). Discrete: each algorithm's tuned zoo entry (rl_zoo3's `dqn.yml` and "
+        "`qrdqn.yml`, the package's `sacd.yml` with 3-step returns on Acrobot and LunarLander, and `soft_dqn.yml`), "
+        "at the budget of the task.",
+        "",
+        "Verdicts are written per variant once its part of the grid is complete (all tasks, all seeds); the runs are "
+        "made in the order SB3 SAC, ERE and PER+ERE; the discrete grid; then SQL, Tsallis and DSPG.",
     ]
     for suite_name, suite in SUITES.items():
         suite_runs = [r for r in runs if r["suite"] == suite_name]

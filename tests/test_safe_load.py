@@ -301,7 +301,7 @@ def test_vec_normalize_round_trip_and_checks(tmp_path):
     venv.save(str(tmp_path / "vn.pkl"))
     loaded = load_vec_normalize(tmp_path / "vn.pkl", make_vec_env("Pendulum-v1", n_envs=2))
     assert np.array_equal(loaded.obs_rms.mean, venv.obs_rms.mean)
-    with pytest.raises(ModelLoadError, match="does not fit"):
+    with pytest.raises(ModelLoadError, match="the statistics have shape"):
         load_vec_normalize(tmp_path / "vn.pkl", make_vec_env("CartPole-v1"))
     venv.obs_rms.var[0] = np.inf
     venv.save(str(tmp_path / "inf.pkl"))

@@ -79,3 +79,58 @@ def test_an_n_step_model_reloads_without_a_false_warning(model_class, env_id, tm
 
     with pytest.warns(UserWarning, match="is ignored"):
         model_class("MlpPolicy", env_id, n_steps=3, buffer_size=100, replay_buffer_class=ReplayBuffer)
+
+
+def test_maxent_sac_is_a_sac_with_sacs_attributes(tmp_path):
+    """SB3's test_save_load_pytorch_var, and the attributes code written for SAC reads."""
+    from stable_baselines3 import SAC
+
+    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", seed=0, **SMALL)
+    assert isinstance(model, SAC)
+    assert model.log_ent_coef.shape == (1,) and model.log_ent_coef.requires_grad
+    assert isinstance(model.ent_coef_optimizer, th.optim.Adam)
+    assert model.target_entropy == -1.0 and model.target_entropy_spec == "auto"  # SAC's float; the argument kept
+    model.learn(60)
+    log_ent_coef_before = model.log_ent_coef.detach().clone()
+    model.save(tmp_path / "model.zip")
+    loaded = MaxEntSAC.load(tmp_path / "model.zip")
+    assert th.allclose(log_ent_coef_before, loaded.log_ent_coef)  # SB3's test_save_load_pytorch_var
+    constant = MaxEntSAC("MlpPolicy", "Pendulum-v1", ent_coef=0.1, **SMALL)
+    assert constant.log_ent_coef is None and constant.ent_coef_optimizer is None
+    assert th.allclose(constant.ent_coef_tensor, th.tensor([0.1]))
+    annealed = MaxEntSAC("MlpPolicy", "Pendulum-v1", target_entropy="lin_-1_-3", **SMALL)
+    annealed._current_progress_remaining = 0.5
+    assert annealed.target_entropy == pytest.approx(-2.0) and annealed.target_entropy_spec == "lin_-1_-3"
+
+
+def test_sb3_sac_and_maxent_sac_read_each_others_files(tmp_path):
+    import gymnasium as gym
+    from stable_baselines3 import SAC
+
+    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", seed=0, **SMALL)
+    model.learn(60)
+    model.save(tmp_path / "maxent.zip")
+    sac = SAC.load(tmp_path / "maxent.zip", env=gym.make("Pendulum-v1"))
+    assert th.equal(sac.log_ent_coef.detach(), model.log_ent_coef.detach()) and sac.target_entropy == -1.0
+    sac = SAC("MlpPolicy", "Pendulum-v1", target_entropy=-2.5, seed=0, **SMALL)
+    sac.save(tmp_path / "sac.zip")
+    back = MaxEntSAC.load(tmp_path / "sac.zip")
+    assert back.target_entropy == -2.5
+    for key, value in sac.policy.state_dict().items():
+        assert th.equal(value, back.policy.state_dict()[key]), key
+
+
+def test_rl_zoo3_parallel_train_callback_trains_a_maxent_sac():
+    from rl_zoo3.callbacks import ParallelTrainCallback
+
+    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", train_freq=(1, "episode"), seed=0, **{**SMALL, "buffer_size": 2000})
+    before = {key: value.clone() for key, value in model.policy.state_dict().items()}
+    callback = ParallelTrainCallback(gradient_steps=10, sleep_time=0.001)
+    model.learn(800, callback=callback)
+    assert callback._model._n_updates > 0
+    assert any(not th.equal(value, model.policy.state_dict()[key]) for key, value in before.items())
+    # a model that is not SAC is refused with the reason, before anything runs
+    with pytest.raises(ValueError, match="entropy='tsallis'"):
+        MaxEntSAC("MlpPolicy", "Pendulum-v1", entropy="tsallis", **SMALL).learn(10, callback=ParallelTrainCallback())
+    with pytest.raises(ValueError, match="DSPG is not SAC"):
+        DSPG("MlpPolicy", "Pendulum-v1", **SMALL).learn(10, callback=[ParallelTrainCallback()])

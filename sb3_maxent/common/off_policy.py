@@ -137,7 +137,9 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             # Check before SB3 does: its checks are bare asserts that do not say what to use instead
             env = maybe_make_env(env, kwargs.get("verbose", 0))
             self._check_action_space(env.action_space)
-        super().__init__(policy, env, *args, **kwargs)
+        # OffPolicyAlgorithm's __init__ by name, not super(): MaxEntSAC is also a subclass of SB3's SAC, whose
+        # __init__ and _setup_model (next in its MRO) must not run; this class does their work
+        OffPolicyAlgorithm.__init__(self, policy, env, *args, **kwargs)
         self.ent_coef = ent_coef
         self.target_entropy = target_entropy
         self.target_update_interval = int(target_update_interval)
@@ -164,7 +166,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
                 warnings.filterwarnings(
                     "ignore", message=r"`n_steps=\d+` is ignored because a custom", category=UserWarning
                 )
-            super()._setup_model()
+            OffPolicyAlgorithm._setup_model(self)  # by name: see __init__
         self._create_aliases()
         self._setup_ensemble()
         self._batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
@@ -550,6 +552,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         else:
             where = load_path_or_dict
             params = ModelArchive(load_path_or_dict, device=get_device(device), decode_data=False).params
+        params = self._renamed_parameters(params)
         backup = copy.deepcopy(self.get_parameters())
         try:
             super().set_parameters(params, exact_match=exact_match, device=device)
@@ -562,6 +565,18 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             if isinstance(error, (KeyError, ValueError, RuntimeError, TypeError, IndexError)):
                 raise ModelLoadError(where, "parameters", f"{type(error).__name__}: {error}") from error
             raise
+
+    #: names an earlier file may use for a part this class saves under another name (new name -> old name)
+    LEGACY_PARAMETER_NAMES: ClassVar[dict[str, str]] = {}
+
+    def _renamed_parameters(self, params: dict[str, Any]) -> dict[str, Any]:
+        """``params`` with parts saved under an old name (:attr:`LEGACY_PARAMETER_NAMES`) under the current one."""
+        expected = set(self._get_torch_save_params()[0])
+        renamed = dict(params)
+        for new, old in self.LEGACY_PARAMETER_NAMES.items():
+            if new in expected and new not in renamed and old in renamed:
+                renamed[new] = renamed.pop(old)
+        return renamed
 
     def _check_optimizer_states(self, where: Any) -> None:
         """Adam's moments must match their parameters (``load_state_dict`` of an optimizer does not check)."""

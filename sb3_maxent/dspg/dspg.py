@@ -30,7 +30,7 @@ class DSPG(MaxEntSAC):
       ``policy_parameters_to_log_prob``, which subtracts ``sum log(1 - tanh(u)^2 + eps)``; the authors' std is
       ``sigmoid(.) + 1e-4`` (at most about 1), SB3's ``exp(log_std)`` with log_std in [-20, 2],
     - the clip acts on the gradient of the objective *summed* over the M*B samples, as the authors' ``tf.gradients``
-      of the sum (``clip_objective="sum"``, the default); ``"mean"`` clips the mean's gradient (what earlier builds did),
+      of the sum (``clip_objective="sum"``, the default); ``"mean"`` clips the mean's gradient (earlier builds),
     - twin critics with their minimum (SB3's SAC; ``policy_kwargs=dict(n_critics=1)`` is the authors' single Q),
     - the shared temperature layer (``ent_coef="auto"`` by default); the authors fix alpha = 1 and scale rewards,
     - SB3's SAC defaults for the rest (one learning rate 3e-4, batch 256, ``tau=0.005``, one gradient step per

@@ -12,7 +12,8 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.distributions import TanhBijector
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
-from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, ReplayBufferSamples, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, ReplayBufferSamples, Schedule
+from stable_baselines3.sac import SAC
 from stable_baselines3.sac.policies import Actor, SACPolicy
 
 from sb3_maxent.common.entropies import (
@@ -65,7 +66,7 @@ def squashed_log_prob_per_dimension(actor: Actor, actions: th.Tensor) -> th.Tens
     return distribution.distribution.log_prob(gaussian_actions) - th.log(1.0 - actions.pow(2) + 1e-6)
 
 
-class MaxEntSAC(MaxEntOffPolicyAlgorithm):
+class MaxEntSAC(MaxEntOffPolicyAlgorithm, SAC):
     """Soft Actor-Critic (Haarnoja et al. 2018, https://arxiv.org/abs/1801.01290 and 1812.05905) for Box actions.
 
     SB3's SAC, step for step (same policy class, losses, update order and defaults), on the package's
@@ -236,12 +237,140 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm):
             self._setup_model()
 
     def _setup_model(self) -> None:
+        self._adopt_saved_target_entropy(self.__dict__.pop("target_entropy", None))
         super()._setup_model()
         if self.exploration == "oac" and self.critic.n_critics < 2:
             raise ValueError("exploration='oac' needs at least two critics for its upper bound (n_critics >= 2)")
 
     def _check_action_space(self, action_space: spaces.Space) -> None:
         check_bounded_box_action_space(action_space, "MaxEntSAC")
+
+    # -- SB3's SAC attributes, with SAC's meanings (docs/modules/maxent_sac.md, "A SAC where SB3 expects one") --
+    @property
+    def log_ent_coef(self) -> th.Tensor | None:
+        """log alpha, the learned parameter (SAC's ``log_ent_coef``); None when alpha is not learned."""
+        temperature = self.__dict__.get("temperature")
+        return None if temperature is None else temperature.log_ent_coef
+
+    @property
+    def ent_coef_optimizer(self) -> th.optim.Optimizer | None:
+        """The optimizer of ``log_ent_coef`` (SAC's ``ent_coef_optimizer``); None when alpha is not learned."""
+        temperature = self.__dict__.get("temperature")
+        return None if temperature is None else temperature.optimizer
+
+    @property
+    def ent_coef_tensor(self) -> th.Tensor | None:
+        """alpha now when it is not learned (SAC's ``ent_coef_tensor``: constant, or annealed here); else None."""
+        temperature = self.__dict__.get("temperature")
+        if temperature is None or temperature.learned:
+            return None
+        return temperature.value(self._current_progress_remaining)
+
+    @property
+    def target_entropy(self) -> Any:
+        """The target entropy now, a float, as SAC's ``target_entropy`` once the model is set up; the constructor's
+        value (``"auto"``, a float, an annealing string) before that. That value is kept as ``target_entropy_spec``.
+        """
+        temperature = self.__dict__.get("temperature")
+        if temperature is None:
+            return self.target_entropy_spec
+        return float(temperature.target_entropy(self._current_progress_remaining))
+
+    @target_entropy.setter
+    def target_entropy(self, value: Any) -> None:
+        self.__dict__["target_entropy_spec"] = value
+
+    @property
+    def target_entropy_spec(self) -> Any:
+        """The ``target_entropy`` given to the constructor (saved with the model)."""
+        return self.__dict__.get("target_entropy_spec", "auto")
+
+    def _adopt_saved_target_entropy(self, saved: Any) -> None:
+        """A loaded file's ``target_entropy``: an earlier MaxEntSAC's constructor value (a string, or a float
+        spec), SB3's SAC's float, or this class's own copy of SAC's float (equal to what ``"auto"`` gives)."""
+        if saved is None:
+            return
+        if isinstance(saved, str):
+            self.__dict__["target_entropy_spec"] = saved
+        elif self.target_entropy_spec == "auto":
+            measure = make_entropy_measure(self.entropy, self.entropic_index, self.order)
+            default = continuous_target_entropy(int(np.prod(self.action_space.shape)), measure)  # type: ignore[arg-type]
+            if not math.isclose(float(saved), default, rel_tol=1e-6, abs_tol=1e-6):
+                self.__dict__["target_entropy_spec"] = float(saved)
+
+    def save(self, *args: Any, **kwargs: Any) -> None:
+        """SB3's ``save``; the file also holds ``target_entropy`` as SAC's float, so that SB3's ``SAC.load`` reads it
+        (``target_entropy_spec`` keeps the constructor's value for MaxEntSAC)."""
+        self.__dict__["target_entropy"] = self.target_entropy
+        try:
+            super().save(*args, **kwargs)
+        finally:
+            self.__dict__.pop("target_entropy", None)
+
+    #: SAC's names for the temperature's parts, so that SB3's ``SAC.load`` reads a MaxEntSAC file and back
+    LEGACY_PARAMETER_NAMES: ClassVar[dict[str, str]] = {"ent_coef_optimizer": "temperature.optimizer"}
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts, variables = super()._get_torch_save_params()
+        renamed = {"temperature.optimizer": "ent_coef_optimizer", "temperature.log_ent_coef": "log_ent_coef"}
+        return [renamed.get(name, name) for name in state_dicts], [renamed.get(name, name) for name in variables]
+
+    def _expected_variable_shapes(self) -> dict[str, tuple[int, ...]]:
+        return {"log_ent_coef": (1,)} if self.temperature.learned else {}
+
+    def sac_equivalent(self) -> str | None:
+        """None when this model computes SB3's SAC (Shannon entropy, one policy, no OAC, one entropy sample, a
+        constant or learned alpha with a constant target, a replay buffer SAC samples the same way); else why not.
+
+        rl_zoo3's ``ParallelTrainCallback`` trains a copy loaded with SB3's ``SAC.load``: it needs this."""
+        from sb3_maxent.common.buffers import PrioritizedReplayBuffer
+
+        reasons = []
+        if type(self) is not MaxEntSAC:
+            reasons.append(f"{type(self).__name__} is not SAC")
+        if not self.entropy_measure.is_shannon:
+            reasons.append(f"entropy={self.entropy!r}")
+        if self.n_policies != 1:
+            reasons.append(f"n_policies={self.n_policies}")
+        if self.exploration is not None:
+            reasons.append(f"exploration={self.exploration!r}")
+        if self.n_entropy_samples != 1:
+            reasons.append(f"n_entropy_samples={self.n_entropy_samples}")
+        if not self.temperature.learned and not self.temperature.schedule.is_constant:
+            reasons.append(f"ent_coef={self.ent_coef!r} (annealed)")
+        if not self.temperature.target_schedule.is_constant:
+            reasons.append(f"target_entropy={self.target_entropy_spec!r} (annealed)")
+        if isinstance(self.replay_buffer, PrioritizedReplayBuffer):
+            reasons.append(f"{type(self.replay_buffer).__name__} (SAC reads no importance weights)")
+        return "; ".join(reasons) or None
+
+    def learn(self, total_timesteps: int, callback: MaybeCallback = None, *args: Any, **kwargs: Any) -> Any:
+        self._check_parallel_training(callback)
+        return super().learn(total_timesteps, callback, *args, **kwargs)
+
+    def _check_parallel_training(self, callback: MaybeCallback) -> None:
+        """Refuse rl_zoo3's ``ParallelTrainCallback`` unless the model is SB3's SAC (:meth:`sac_equivalent`)."""
+        import sys
+
+        module = sys.modules.get("rl_zoo3.callbacks")  # only if the zoo is in use: the core never imports it
+        parallel = getattr(module, "ParallelTrainCallback", None)
+        if parallel is None:
+            return
+        stack = [callback]
+        while stack:
+            item = stack.pop()
+            if isinstance(item, (list, tuple)):
+                stack.extend(item)
+            elif hasattr(item, "callbacks") and isinstance(item.callbacks, list):
+                stack.extend(item.callbacks)
+            elif isinstance(item, parallel):
+                reason = self.sac_equivalent()
+                if reason is not None:
+                    raise ValueError(
+                        "rl_zoo3's ParallelTrainCallback trains a copy of the model loaded with SB3's SAC.load, "
+                        f"which would drop what makes this model differ from SAC ({reason}). Use it with a "
+                        "MaxEntSAC that is SAC (Shannon, one policy, constant or learned alpha), or train without it."
+                    )
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_entropy_clamped"]
