@@ -104,7 +104,7 @@ def test_critics(model_class, n_critics, share_features_extractor):
     )
 
 
-@pytest.mark.parametrize("model_class", MODEL_LIST)
+@pytest.mark.parametrize("model_class", [SACD])
 def test_hard_target_update_every_n_gradient_steps(model_class):
     model = model_class(
         "MlpPolicy", "CartPole-v1", tau=1.0, target_update_interval=10, train_freq=1, gradient_steps=1, **SMALL
@@ -115,6 +115,18 @@ def test_hard_target_update_every_n_gradient_steps(model_class):
     model.learn(1, reset_num_timesteps=False)  # the 10th gradient step copies the critics
     critic, target = model.critic.state_dict(), model.critic_target.state_dict()
     assert all((critic[k] == target[k]).all() for k in critic)
+
+
+@pytest.mark.parametrize("n_envs", [1, 2])
+def test_soft_dqn_updates_its_target_every_n_env_steps_as_dqn(n_envs, monkeypatch):
+    """SB3's DQN convention: target_update_interval counts env steps (``_on_step`` calls times n_envs)."""
+    env = make_vec_env("CartPole-v1", n_envs=n_envs)
+    model = SoftDQN("MlpPolicy", env, tau=1.0, target_update_interval=10, train_freq=4, gradient_steps=1, **SMALL)
+    calls = []
+    original = model._polyak_update_targets
+    monkeypatch.setattr(model, "_polyak_update_targets", lambda: (calls.append(model.num_timesteps), original()))
+    model.learn(60)
+    assert calls == list(range(10, 61, 10))
 
 
 @pytest.mark.parametrize("model_class", MODEL_LIST)

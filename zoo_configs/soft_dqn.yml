@@ -1,6 +1,6 @@
 # Soft DQN (sb3_maxent.SoftDQN). One key per env id, plus default.
 # Starting points from rl_zoo3's DQN values for the same env, with a Boltzmann temperature instead of
-# epsilon-greedy. target_update_interval counts gradient steps here (env steps in SB3's DQN).
+# epsilon-greedy. target_update_interval counts env steps, as in SB3's DQN (rl_zoo3's values carry over).
 # Values marked "measured" were run by the project; the rest are not tuned.
 
 default:
@@ -17,7 +17,7 @@ CartPole-v1:
   buffer_size: 100000
   learning_starts: 1000
   gamma: 0.99
-  target_update_interval: 128  # once per block of 128 gradient steps, as DQN's 10 env steps in effect
+  target_update_interval: 10  # DQN's; with train_freq 256, one update between two training blocks
   train_freq: 256
   gradient_steps: 128
   ent_coef: exp_1_0.01_0.5
@@ -48,7 +48,7 @@ MountainCar-v0:
   buffer_size: 10000
   learning_starts: 1000
   gamma: 0.98
-  target_update_interval: 300
+  target_update_interval: 600  # DQN's (the 300 gradient steps of earlier builds, at 0.5 per env step)
   train_freq: 16
   gradient_steps: 8
   ent_coef: exp_1_0.01_0.5

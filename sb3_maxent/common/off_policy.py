@@ -364,12 +364,16 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         ``target_update_interval=N`` gives hard updates every N gradient steps.
         """
         if self._n_updates % self.target_update_interval == 0:
-            pairs = self._target_networks()
-            params = [param for network, _ in pairs for param in network.parameters()]
-            target_params = [param for _, target in pairs for param in target.parameters()]
-            polyak_update_foreach(params, target_params, self.tau)
-            # Running statistics (batch norm) are copied, not averaged (SB3 issue #996).
-            polyak_update_foreach(self._batch_norm_stats, self._batch_norm_stats_target, 1.0)
+            self._polyak_update_targets()
+
+    def _polyak_update_targets(self) -> None:
+        """``target <- tau net + (1 - tau) target`` for every :meth:`_target_networks` pair, now."""
+        pairs = self._target_networks()
+        params = [param for network, _ in pairs for param in network.parameters()]
+        target_params = [param for _, target in pairs for param in target.parameters()]
+        polyak_update_foreach(params, target_params, self.tau)
+        # Running statistics (batch norm) are copied, not averaged (SB3 issue #996).
+        polyak_update_foreach(self._batch_norm_stats, self._batch_norm_stats_target, 1.0)
 
     def _gradient_step(
         self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float

@@ -28,7 +28,7 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
 
     - the loss is SB3 DQN's Huber loss with ``max_grad_norm`` clipping rather than the squared error,
     - the target network is Polyak-averaged (``tau``) or copied (``tau=1``) every ``target_update_interval``
-      gradient steps (SB3's DQN counts environment steps).
+      environment steps, as in SB3's DQN (updated in ``_on_step``), so DQN's hyperparameters carry over.
 
     The temperature may be constant or annealed (``"lin_..."``/``"exp_..."``), not learned: here alpha *is*
     the policy's only knob of its entropy (``pi = softmax(Q / alpha)``), so the automatic mode's constraint
@@ -50,7 +50,7 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
     :param optimize_memory_usage: memory-efficient replay buffer variant (SB3 issue #37)
     :param n_steps: n-step returns through SB3's ``NStepReplayBuffer`` when ``replay_buffer_class`` is None
     :param ent_coef: temperature alpha > 0: a float or an annealing string such as ``"exp_1_0.01"``
-    :param target_update_interval: update the target network every this many gradient steps
+    :param target_update_interval: update the target network every this many environment steps (DQN's convention)
     :param max_grad_norm: the maximum value for gradient clipping
     :param stats_window_size: window size for the rollout logging, in episodes
     :param tensorboard_log: the log location for TensorBoard (if None, no logging)
@@ -87,7 +87,7 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
         optimize_memory_usage: bool = False,
         n_steps: int = 1,
         ent_coef: float | str = 0.1,
-        target_update_interval: int = 2500,
+        target_update_interval: int = 10000,
         max_grad_norm: float = 10,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -125,6 +125,7 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
             supported_action_spaces=None,  # checked in _check_action_space, with a message saying what to use
         )
         self.max_grad_norm = max_grad_norm
+        self._n_calls = 0  # env steps (calls of _on_step), for the target updates, as SB3's DQN counts them
         if _init_setup_model:
             self._setup_model()
 
@@ -164,8 +165,15 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
         self.policy.temperature = self.temperature.value(self._current_progress_remaining).item()
 
     def _on_step(self) -> None:
-        """Called after each environment step: the Boltzmann policy follows an annealed temperature."""
+        """Called after each environment step: the Boltzmann policy follows an annealed temperature, and the
+        target network is updated every ``target_update_interval`` env steps, as SB3's DQN does."""
+        self._n_calls += 1
         self._sync_policy_temperature()
+        if self._n_calls % max(self.target_update_interval // self.n_envs, 1) == 0:
+            self._polyak_update_targets()
+
+    def _update_target_networks(self) -> None:
+        """Nothing after a gradient step: SoftDQN follows DQN's convention (:meth:`_on_step`)."""
 
     def _gradient_step(
         self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float
