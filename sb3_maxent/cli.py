@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -69,10 +70,13 @@ def train(args: argparse.Namespace) -> int:
     _algo_class(args.algo)
     _check_timesteps(args.n_timesteps)
     _set_threads(args.num_threads)
-    _check_env(args.env)
+    args.env = _check_env(args.env, args.gym_packages)
     if getattr(args, "optimize_hyperparameters", False):
         return tune(args)
     custom = _key_values(args.hyperparams)
+    storage = _reachable_storage(args) if args.trial_id is not None else None
+    if args.trial_id is not None and not args.study_name:
+        raise UsageError("--trial-id needs --study-name (and --storage, unless the study is the local SQLite one)")
     seed = int(np.random.randint(2**31 - 1)) if args.seed is None else args.seed  # rl_zoo3 draws one too
     manager = MaxEntExperimentManager(
         argparse.Namespace(**{k: v for k, v in vars(args).items() if k != "func"}),
@@ -94,6 +98,15 @@ def train(args: argparse.Namespace) -> int:
         device=args.device,
         show_progress=args.progress,
         log_interval=args.log_interval,
+        env_kwargs=_key_values(args.env_kwargs),
+        eval_env_kwargs=_key_values(args.eval_env_kwargs),
+        save_replay_buffer=args.save_replay_buffer,
+        n_eval_envs=args.n_eval_envs,
+        truncate_last_trajectory=args.truncate_last_trajectory,
+        uuid_str=f"_{uuid.uuid4()}" if args.uuid else "",
+        storage=storage,
+        study_name=args.study_name,
+        trial_id=args.trial_id,
     )
     try:
         model, _ = manager.setup_experiment()
@@ -129,16 +142,34 @@ def _set_threads(num_threads: int) -> None:
         th.set_num_threads(num_threads)
 
 
-def _check_env(env_id: str) -> None:
+def _import_gym_packages(packages: list[str]) -> None:
+    """``--gym-packages``: modules that register envs, named by the user on the command line (never from a file)."""
+    import importlib
+
+    for name in packages:
+        try:
+            importlib.import_module(name)
+        except ImportError as error:
+            raise UsageError(f"--gym-packages {name!r} cannot be imported: {error}") from None
+
+
+def _check_env(env_id: str, gym_packages: list[str] | None = None) -> str:
+    """The env id to use: ``--env`` after ``--gym-packages`` are imported; ``module:EnvId`` imports ``module``
+    (named on the command line, as Gymnasium's ``make`` does) and gives ``EnvId``."""
     import gymnasium as gym
 
     from sb3_maxent.envs import register_env_package
 
+    _import_gym_packages(list(gym_packages or []))
+    if ":" in env_id:
+        module, _, env_id = env_id.partition(":")
+        _import_gym_packages([module])
     register_env_package(env_id)
     try:
         gym.spec(env_id)
     except gym.error.Error:
         raise UsageError(f"unknown --env {env_id!r}: not a registered Gymnasium id") from None
+    return env_id
 
 
 def tune(args: argparse.Namespace) -> int:
@@ -146,7 +177,7 @@ def tune(args: argparse.Namespace) -> int:
 
     _algo_class(args.algo)
     _check_timesteps(args.n_timesteps)
-    _check_env(args.env)
+    args.env = _check_env(args.env, args.gym_packages)
     _reachable_storage(args)
     options = {
         "algo": args.algo,
@@ -174,6 +205,10 @@ def tune(args: argparse.Namespace) -> int:
         "grace_period": args.grace_period,
         "vec_env": args.vec_env,
         "fixed_params": _key_values(args.fix_params),
+        "optimization_log_path": args.optimization_log_path,
+        "env_kwargs": _key_values(args.env_kwargs),
+        "eval_env_kwargs": _key_values(args.eval_env_kwargs),
+        "n_eval_envs": args.n_eval_envs,
     }
     # bad keys and values raise ConfigError when the study's entry is read: one line, exit 2
     tuning.tune(options)
@@ -225,10 +260,10 @@ def export(args: argparse.Namespace) -> int:
 
 
 def _load(args: argparse.Namespace, render_mode: str | None) -> tuple[Any, Any, Any]:
-    from sb3_maxent.zoo.agents import AgentNotFoundError, find_run, load_agent
+    from sb3_maxent.zoo.agents import AgentNotFoundError, checkpoint_file, find_run, load_agent
 
     _algo_class(args.algo)
-    _check_env(args.env)
+    args.env = _check_env(args.env, args.gym_packages)
     if args.pretrained:
         from sb3_maxent import pretrained
 
@@ -239,7 +274,10 @@ def _load(args: argparse.Namespace, render_mode: str | None) -> tuple[Any, Any, 
             raise UsageError(str(error.args[0])) from None
     try:
         run = find_run(args.log_folder, args.algo, args.env, args.exp_id)
-        model, env = load_agent(run, args.algo, args.env, args.load_best, render_mode, args.seed, args.trusted)
+        model_file = checkpoint_file(run, args.load_checkpoint, args.load_last_checkpoint)
+        model, env = load_agent(
+            run, args.algo, args.env, args.load_best, render_mode, args.seed, args.trusted, model_file=model_file
+        )
     except AgentNotFoundError as error:
         raise UsageError(str(error)) from None
     return run, model, env
@@ -320,8 +358,29 @@ def _add_train_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--env", required=True, help="Gymnasium environment id")
     p.add_argument("-n", "--n-timesteps", type=int, default=-1, help="overrides n_timesteps of the config")
     p.add_argument("-f", "--log-folder", default="logs", help="where to save the model")
-    p.add_argument("--conf-file", default=None, help="YAML file instead of zoo_configs/<algo>.yml")
-    p.add_argument("--hyperparams", nargs="+", default=[], metavar="KEY:VALUE", help="override hyperparameters")
+    p.add_argument("-conf", "--conf-file", default=None, help="YAML file instead of zoo_configs/<algo>.yml")
+    p.add_argument(
+        "-params", "--hyperparams", nargs="+", default=[], metavar="KEY:VALUE", help="override hyperparameters"
+    )
+    p.add_argument(
+        "--env-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="keyword arguments of the env (as data)"
+    )
+    p.add_argument(
+        "--eval-env-kwargs", nargs="+", default=[], metavar="KEY:VALUE", help="keyword arguments of the eval env"
+    )
+    p.add_argument(
+        "--gym-packages", nargs="+", default=[], metavar="MODULE", help="modules to import that register envs"
+    )
+    p.add_argument("--n-eval-envs", type=int, default=1, help="environments for the evaluations")
+    p.add_argument("--save-replay-buffer", action="store_true", help="save the replay buffer beside the model")
+    p.add_argument(
+        "--truncate-last-trajectory",
+        type=_boolean,
+        default=True,
+        metavar="true|false",
+        help="with -i and a saved HER buffer: truncate its last, unfinished trajectory (rl_zoo3's default)",
+    )
+    p.add_argument("-uuid", "--uuid", action="store_true", help="give the run folder a unique id")
     p.add_argument("--seed", type=int, default=None, help="random seed")
     p.add_argument("--eval-episodes", type=int, default=10, help="deterministic episodes to evaluate at the end")
     p.add_argument("--eval-freq", type=int, default=25_000, help="evaluate every n steps during training (-1: never)")
@@ -370,6 +429,23 @@ def _add_tuning_flags(p: argparse.ArgumentParser) -> None:
         help="hold search-space parameters fixed, e.g. entropy:shannon replay:ere",
     )
     p.add_argument("--vec-env", default="dummy", choices=["dummy", "subproc"], help="VecEnv type")
+    p.add_argument(
+        "--optimization-log-path", default=None, help="save each trial's best model under this folder (trial_<n>/)"
+    )
+    p.add_argument(
+        "--no-optim-plots", action="store_true", help="(accepted for rl_zoo3's commands; the package draws no plots)"
+    )
+    p.add_argument("--trial-id", type=int, default=None, help="train: use this trial's parameters from --study-name")
+
+
+def _boolean(text: str) -> bool:
+    """``true``/``false`` (any case) or ``1``/``0``, as data."""
+    value = text.strip().lower()
+    if value in ("true", "1", "yes"):
+        return True
+    if value in ("false", "0", "no"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -406,6 +482,13 @@ def make_parser() -> argparse.ArgumentParser:
         p.add_argument("--exp-id", type=int, default=0, help="run number (0: the latest)")
         p.add_argument("-n", "--n-timesteps", type=int, default=default_steps, help="steps to run")
         p.add_argument("--load-best", action="store_true", help="load best_model.zip instead of <env>.zip")
+        p.add_argument(
+            "--load-checkpoint", type=int, default=None, metavar="N", help="load the checkpoint of step N (--save-freq)"
+        )
+        p.add_argument("--load-last-checkpoint", action="store_true", help="load the latest checkpoint of the run")
+        p.add_argument(
+            "--gym-packages", nargs="+", default=[], metavar="MODULE", help="modules to import that register envs"
+        )
         p.add_argument("--stochastic", action="store_true", help="sample actions instead of the deterministic ones")
         p.add_argument("--seed", type=int, default=0, help="seed of the env")
         p.add_argument(

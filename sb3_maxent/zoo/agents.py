@@ -38,6 +38,26 @@ def find_run(log_folder: str | Path, algo: str, env_id: str, exp_id: int = 0) ->
     return run
 
 
+def checkpoint_file(run: Path, step: int | None = None, last: bool = False) -> Path | None:
+    """rl_zoo3's checkpoints (``--save-freq``): ``<run>/rl_model_<step>_steps.zip`` for ``--load-checkpoint step``,
+    the one of the largest step for ``--load-last-checkpoint``; None when neither is asked for."""
+    if step is None and not last:
+        return None
+    if step is not None:
+        path = run / f"rl_model_{step}_steps.zip"
+        if not path.is_file():
+            raise AgentNotFoundError(f"no checkpoint {path.name} in {run} (saved with --save-freq)")
+        return path
+    checkpoints = []
+    for path in run.glob("rl_model_*_steps.zip"):
+        number = path.name[len("rl_model_") : -len("_steps.zip")]
+        if number.isdigit():
+            checkpoints.append((int(number), path))
+    if not checkpoints:
+        raise AgentNotFoundError(f"no checkpoint in {run}: train with --save-freq to write them")
+    return max(checkpoints)[1]
+
+
 def load_agent(
     run: Path,
     algo: str,
@@ -46,16 +66,17 @@ def load_agent(
     render_mode: str | None = None,
     seed: int | None = None,
     trusted: bool = False,
+    model_file: Path | None = None,
 ) -> tuple[Any, Any]:
     """The model of a run folder and a 1-env ``VecEnv`` to run it in (with the run's VecNormalize statistics,
-    frozen, when it has them)."""
+    frozen, when it has them). ``model_file`` (a checkpoint) replaces ``<env>.zip`` / ``best_model.zip``."""
     from stable_baselines3.common.env_util import make_vec_env
 
     from sb3_maxent.common.serialization import load_vec_normalize
     from sb3_maxent.envs import register_env_package
     from sb3_maxent.zoo.registry import algo_class
 
-    model_path = run / ("best_model.zip" if load_best else f"{env_id}.zip")
+    model_path = model_file or run / ("best_model.zip" if load_best else f"{env_id}.zip")
     if not model_path.is_file():
         raise AgentNotFoundError(f"no model file {model_path}" + ("" if load_best else " (try --load-best)"))
     register_env_package(env_id)
