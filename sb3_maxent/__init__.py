@@ -1,4 +1,8 @@
-"""Maximum-entropy reinforcement learning as drop-in Stable-Baselines3 classes."""
+"""Maximum-entropy reinforcement learning as drop-in Stable-Baselines3 classes.
+
+The algorithms need only SB3, sb3-contrib, Gymnasium and torch; the zoo commands (``sb3_maxent.zoo``,
+``sb3-maxent``) need the ``[zoo]`` extra, and register with rl_zoo3 when they are imported.
+"""
 
 from sb3_maxent import envs  # noqa: F401 (registers sb3_maxent/GridWorld-v0)
 from sb3_maxent.common.buffers import (
@@ -28,8 +32,3 @@ __all__ = [
     "Temperature",
     "__version__",
 ]
-
-# rl_zoo3's registries (ALGOS, HYPERPARAMS_SAMPLER, HYPERPARAMS_CONVERTER) learn the package's zoo keys
-from sb3_maxent.zoo.registry import register as _register_with_rl_zoo3
-
-_register_with_rl_zoo3()

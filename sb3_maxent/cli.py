@@ -307,7 +307,7 @@ def record_video(args: argparse.Namespace) -> int:
 
 def package(args: argparse.Namespace) -> int:
     from sb3_maxent import pretrained
-    from sb3_maxent.pretrained.build import package as to_hub
+    from sb3_maxent.pretrained.hub import package as to_hub
 
     try:
         source = pretrained.agent_folder(args.algo, args.env)

@@ -182,11 +182,11 @@ def test_killed_worker_trial_is_failed_and_retried(storage, tmp_path):
 
 
 def test_rl_zoo3_entry_point_trains_the_package_algorithms(tmp_path):
-    """After ``import sb3_maxent``, rl_zoo3's own train script knows the package's zoo keys."""
+    """After ``import sb3_maxent.zoo``, rl_zoo3's own train script knows the package's zoo keys."""
     from sb3_maxent import SACD
     from sb3_maxent.zoo.hyperparams import CONFIG_DIR
 
-    code = "import sb3_maxent; from rl_zoo3.train import train; train()"
+    code = "import sb3_maxent.zoo; from rl_zoo3.train import train; train()"
     args = ["--algo", "sacd", "--env", "CartPole-v1", "-n", "200", "--conf-file", str(CONFIG_DIR / "sacd.yml"),
             "-f", str(tmp_path), "--eval-freq", "-1", "--hyperparams", "learning_starts:50"]  # fmt: skip
     result = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=300)

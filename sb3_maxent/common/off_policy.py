@@ -698,21 +698,3 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             state_dicts.append("temperature.optimizer")
             variables.append("temperature.log_ent_coef")
         return state_dicts, variables
-
-
-def check_discrete_action_space(action_space: spaces.Space, algo: str, continuous_alternative: str) -> None:
-    """Refuse anything but ``Discrete`` with a message that says what to use instead."""
-    if isinstance(action_space, spaces.Discrete):
-        return
-    if isinstance(action_space, spaces.Box):
-        raise ValueError(
-            f"{algo} needs a Discrete action space, but the env has a continuous {action_space}. "
-            f"Use {continuous_alternative} for Box action spaces."
-        )
-    if isinstance(action_space, spaces.MultiDiscrete):
-        raise ValueError(
-            f"{algo} does not support MultiDiscrete action spaces ({action_space}). Flatten the actions into "
-            "one Discrete space (e.g. a wrapper mapping index -> tuple of sub-actions), or use an algorithm "
-            "with MultiDiscrete support such as PPO."
-        )
-    raise ValueError(f"{algo} needs a Discrete action space, got {type(action_space).__name__}: {action_space}.")

@@ -16,6 +16,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorch
 from stable_baselines3.sac import SAC
 from stable_baselines3.sac.policies import Actor, SACPolicy
 
+from sb3_maxent.common.action_spaces import check_bounded_box_action_space
 from sb3_maxent.common.entropies import (
     EntropyMeasure,
     gaussian_entropy,
@@ -27,19 +28,6 @@ from sb3_maxent.common.fast import critic_q_values
 from sb3_maxent.common.losses import actor_loss, soft_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
 from sb3_maxent.maxent_sac.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
-
-
-def check_bounded_box_action_space(action_space: spaces.Space, algo: str) -> None:
-    """Refuse anything but a bounded ``Box``: the policy squashes its actions with tanh into the bounds."""
-    if isinstance(action_space, spaces.Discrete):
-        raise ValueError(f"{algo} needs a continuous (Box) action space, got {action_space}: use sb3_maxent.SACD.")
-    if not isinstance(action_space, spaces.Box):
-        raise ValueError(f"{algo} needs a Box action space, got {type(action_space).__name__}: {action_space}.")
-    if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
-        raise ValueError(
-            f"{algo} squashes actions into the Box bounds, but {action_space} is unbounded: give the action "
-            "space finite low/high (e.g. wrap the env with gymnasium.wrappers.ClipAction on a bounded space)."
-        )
 
 
 def continuous_target_entropy(action_dim: int, measure: EntropyMeasure) -> float:

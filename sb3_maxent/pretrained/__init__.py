@@ -58,7 +58,7 @@ def load(algo: str, env_id: str, env: Any = None, device: str = "auto", **kwargs
     :param env: an env to attach (as in SB3's ``load``); its VecNormalize statistics are not applied:
         use :func:`load_env` for an env wrapped like the agent's
     """
-    from sb3_maxent.zoo.registry import algo_class
+    from sb3_maxent.registry import algo_class
 
     info = entry(algo, env_id)
     path = AGENTS_DIR / info["folder"] / info["model"]

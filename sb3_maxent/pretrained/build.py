@@ -18,7 +18,6 @@ import shlex
 import shutil
 import sys
 import tempfile
-from pathlib import Path
 from typing import Any
 
 import yaml
@@ -91,15 +90,18 @@ def model_card(algo: str, env_id: str, info: dict[str, Any], hyperparams: dict[s
 def build(
     algo: str, env_id: str, seed: int, overrides: list[str], eval_episodes: int, eval_seed: int
 ) -> dict[str, Any]:
-    from sb3_maxent.cli import main
+    import subprocess
+
+    from sb3_maxent.registry import ALGO_CLASSES, algo_class
     from sb3_maxent.zoo.agents import find_run
     from sb3_maxent.zoo.hyperparams import read_entry
-    from sb3_maxent.zoo.registry import ALGO_CLASSES, algo_class
 
     command = ["train", "--algo", algo, "--env", env_id, "--seed", str(seed), "--eval-freq", "-1"]
     command += ["--eval-episodes", "0"] + (["--hyperparams", *overrides] if overrides else [])
     with tempfile.TemporaryDirectory() as logs:
-        if main([*command, "-f", logs]) != 0:
+        # the command itself, in its own process (this module sits below the command and never imports it)
+        train = [sys.executable, "-m", "sb3_maxent.cli", *command, "-f", logs]
+        if subprocess.run(train, check=False).returncode:  # noqa: S603 (our own command and arguments)
             raise SystemExit("training failed")
         run = find_run(logs, algo, env_id)
         folder_name = f"{algo}/{env_id}"
@@ -144,21 +146,6 @@ def build(
     (folder / "results.json").write_text(json.dumps(results, indent=2) + "\n")
     (folder / "README.md").write_text(model_card(algo, env_id, info, hyperparams))
     return info
-
-
-def package(source: Path, algo: str, env_id: str, out: Path) -> Path:
-    """Copy an agent folder into the hub layout rl_zoo3's ``push_to_hub`` uploads: ``<algo>-<env>.zip``,
-    ``config.yml``, ``env_kwargs.yml``, ``vec_normalize.pkl`` (if any), ``results.json``, ``README.md``."""
-    out.mkdir(parents=True, exist_ok=True)
-    info = pretrained.entry(algo, env_id)
-    shutil.copy(source / info["model"], out / f"{algo}-{env_id}.zip")
-    for name in ("config.yml", "results.json", "README.md"):
-        if (source / name).is_file():
-            shutil.copy(source / name, out / name)
-    if (source / "vecnormalize.pkl").is_file():
-        shutil.copy(source / "vecnormalize.pkl", out / "vec_normalize.pkl")
-    (out / "env_kwargs.yml").write_text("{}\n")
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:

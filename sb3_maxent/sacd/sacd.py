@@ -10,8 +10,9 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, ReplayBufferSamples, Schedule
 
+from sb3_maxent.common.action_spaces import check_discrete_action_space
 from sb3_maxent.common.losses import discrete_actor_loss, discrete_soft_target
-from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm, check_discrete_action_space
+from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
 from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
 from sb3_maxent.sacd.policies import (
     CnnPolicy,

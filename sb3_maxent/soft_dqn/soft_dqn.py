@@ -12,9 +12,10 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
 from stable_baselines3.dqn.policies import QNetwork
 
+from sb3_maxent.common.action_spaces import check_discrete_action_space
 from sb3_maxent.common.entropies import shannon_categorical
 from sb3_maxent.common.losses import huber_td_loss, soft_q_target
-from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm, check_discrete_action_space
+from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
 from sb3_maxent.soft_dqn.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SoftDQNPolicy
 
 

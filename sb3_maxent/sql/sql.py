@@ -13,11 +13,11 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
 from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, ReplayBufferSamples, Schedule
 
+from sb3_maxent.common.action_spaces import check_bounded_box_action_space
 from sb3_maxent.common.fast import critic_q_values
 from sb3_maxent.common.losses import importance_sampled_soft_value
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
 from sb3_maxent.common.svgd import svgd_direction
-from sb3_maxent.maxent_sac.maxent_sac import check_bounded_box_action_space
 from sb3_maxent.sql.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SQLPolicy, SVGDSampler
 
 #: Added inside ``log(1 - a^2 + eps)``, the tanh barrier of the sampler's target density.

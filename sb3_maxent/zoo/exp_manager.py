@@ -86,7 +86,7 @@ class MaxEntExperimentManager(ExperimentManager):
 
         import yaml
 
-        from sb3_maxent.zoo.tuning import redact
+        from sb3_maxent.zoo.storage import redact
 
         folder = Path(self.params_path)
         entry = {self.env_name.gym_id: to_plain(dict(saved_hyperparams))}

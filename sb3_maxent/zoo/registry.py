@@ -1,29 +1,17 @@
 """Register the package's algorithms, samplers and converters in rl_zoo3's registries.
 
-After ``import sb3_maxent`` (which calls :func:`register`), rl_zoo3's own entry points know the
-package's zoo keys::
+After ``import sb3_maxent.zoo`` (which calls :func:`register`; ``sb3-maxent`` does it), rl_zoo3's own entry
+points know the package's zoo keys::
 
-    python -c "import sb3_maxent, rl_zoo3.train as t; t.train()" --algo sacd --env CartPole-v1 \\
+    python -c "import sb3_maxent.zoo, rl_zoo3.train as t; t.train()" --algo sacd --env CartPole-v1 \\
         --conf-file zoo_configs/sacd.yml
 """
 
 from __future__ import annotations
 
-#: Zoo key -> class name in ``sb3_maxent`` (``sac_ere`` is MaxEntSAC with its ERE preset file).
-ALGO_CLASSES: dict[str, str] = {
-    "sacd": "SACD",
-    "maxent_sac": "MaxEntSAC",
-    "sac_ere": "MaxEntSAC",
-    "soft_dqn": "SoftDQN",
-    "dspg": "DSPG",
-    "sql": "SQL",
-}
+from sb3_maxent.registry import ALGO_CLASSES, algo_class
 
-
-def algo_class(key: str) -> type:
-    import sb3_maxent
-
-    return getattr(sb3_maxent, ALGO_CLASSES[key])
+__all__ = ["ALGO_CLASSES", "algo_class", "register"]
 
 
 def register() -> None:
