@@ -96,6 +96,7 @@ SUITES: dict[str, Suite] = {
             "MaxEntSAC Tsallis q=2": Variant(MaxEntSAC, {"entropy": "tsallis", "entropic_index": 2.0}),
             "SQL": Variant(SQL, {"ent_coef": 0.1}),
             "DSPG": Variant(DSPG, {}),
+            "DSPG + baseline": Variant(DSPG, {"baseline": True}),
         },
         seeds={
             env_id: [0, 1, 2, 3, 4]
@@ -111,7 +112,10 @@ SUITES: dict[str, Suite] = {
         },
         reference_label="rl-baselines3-zoo's SAC at 1M steps",
         common=PYBULLET_COMMON,
-        parts=[["SB3 SAC", "MaxEntSAC ERE", "MaxEntSAC PER+ERE"], ["SQL", "MaxEntSAC Tsallis q=2", "DSPG"]],
+        parts=[
+            ["SB3 SAC", "MaxEntSAC ERE", "MaxEntSAC PER+ERE"],
+            ["SQL", "MaxEntSAC Tsallis q=2", "DSPG", "DSPG + baseline"],
+        ],
     ),
     "discrete": Suite(
         tasks={"CartPole-v1": 50_000, "Acrobot-v1": 100_000, "LunarLander-v3": 200_000},

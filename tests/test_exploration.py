@@ -44,13 +44,18 @@ def test_oac_collects_with_the_shifted_policy_and_leaves_predict_alone():
     model.learn(120)
     assert len(calls) == 120 - 50  # every step after the warm-up
     assert model._n_updates > 0
-    # predict (evaluation) samples or takes the mean of the policy itself, not the exploration policy
-    plain = MaxEntSAC("MlpPolicy", "Pendulum-v1", seed=0, **SMALL)
-    plain.policy.load_state_dict(model.policy.state_dict())
+    # predict (evaluation) takes the policy's own mean, tanh(mu), not OAC's shifted one
     observations = np.stack([model.observation_space.sample() for _ in range(8)])
-    assert np.allclose(
-        model.predict(observations, deterministic=True)[0], plain.predict(observations, deterministic=True)[0]
-    )
+    with th.no_grad():
+        mean, log_std, _ = model.actor.get_action_dist_params(th.as_tensor(observations))
+    expected = model.policy.unscale_action(th.tanh(mean).numpy())
+    assert np.allclose(model.predict(observations, deterministic=True)[0], expected, atol=1e-6)
+    # while collection uses the shifted mean: with the same noise, OAC's action is not the policy's sample
+    th.manual_seed(0)
+    oac = model._oac_actions(th.as_tensor(observations))
+    th.manual_seed(0)
+    own = th.tanh(mean + log_std.exp() * th.randn_like(mean))
+    assert not th.allclose(oac, own, atol=1e-4)
 
 
 def test_oac_moves_actions_up_the_bound():

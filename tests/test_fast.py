@@ -185,7 +185,11 @@ def test_batched_critics_save_load_and_sb3_layout_files(tmp_path):
     old.save(tmp_path / "sb3_layout.zip")
     loaded_old = MaxEntSAC.load(tmp_path / "sb3_layout.zip", env=gym.make("Pendulum-v1"))
     assert type(loaded_old.critic) is ContinuousCritic
+    before = {key: value.clone() for key, value in loaded_old.critic.state_dict().items()}
     loaded_old.learn(20, reset_num_timesteps=False)  # trains with SB3's critic (frozen actor-loss path)
+    after = loaded_old.critic.state_dict()
+    assert any(not th.equal(before[key], after[key]) for key in before)  # the critic did learn
+    assert all(th.isfinite(value).all() for value in after.values())
 
 
 def test_matmul_precision_applies_during_training_only():

@@ -27,7 +27,7 @@ def test_every_algorithm_has_a_config_file():
 def test_config_entry_builds_a_model(algo, env_id, tmp_path):
     """Built the way ``sb3-maxent train`` builds it (rl_zoo3's ExperimentManager: wrappers, frame stacking,
     VecNormalize), with a small buffer (the files' sizes would only cost memory here)."""
-    assert gym.spec(env_id) is not None
+    assert gym.spec(env_id).id == env_id  # gym.spec raises for an unknown id
     assert load_hyperparams(algo, env_id)["n_timesteps"] > 0
     manager = MaxEntExperimentManager(
         argparse.Namespace(), algo, env_id, str(tmp_path), hyperparams={"buffer_size": 1000}, seed=0, verbose=0
