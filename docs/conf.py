@@ -5,12 +5,18 @@ from sb3_maxent import __version__
 project = "sb3_maxent"
 author = "sb3_maxent developers"
 release = __version__
-extensions = ["myst_parser", "sphinx.ext.autodoc", "sphinx.ext.napoleon"]
+# sphinx-mathjax-offline bundles MathJax into the build, so equations render in a site read offline
+extensions = [
+    "myst_parser",
+    "sphinx.ext.autodoc",
+    "sphinx.ext.napoleon",
+    "sphinx.ext.mathjax",
+    "sphinx-mathjax-offline",
+]
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 exclude_patterns = ["_build", "results/**/*.csv"]
 myst_enable_extensions = ["dollarmath"]
 myst_heading_anchors = 3
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
-html_theme = "alabaster"
-suppress_warnings = ["myst.xref_missing"]
+html_theme = "furo"

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 import torch as th
 import torch.nn.functional as F
@@ -129,3 +130,36 @@ def test_actor_loss_by_hand_equals_sb3_form():
     assert loss.item() == pytest.approx(-1.75)
     sb3 = (0.5 * log_prob - q.min(dim=1, keepdim=True).values).mean()
     assert loss.item() == pytest.approx(sb3.item())
+
+
+def test_soft_value_td_target_by_hand():
+    from sb3_maxent.common.losses import soft_value_td_target
+
+    # r = (1, 2), d = (0, 1), gamma 0.5, Vbar = (4, 10): y = (1 + 0.5 * 4, 2)
+    target = soft_value_td_target(th.tensor([[1.0], [2.0]]), th.tensor([[0.0], [1.0]]), 0.5, th.tensor([[4.0], [10.0]]))
+    assert target.flatten().tolist() == [3.0, 2.0]
+    with pytest.raises(ValueError):
+        soft_value_td_target(th.zeros(2, 1), th.zeros(2, 1), 0.5, th.zeros(2))
+
+
+def test_svgd_target_and_surrogate_by_hand():
+    from sb3_maxent.common.svgd import SQUASH_EPS, squashed_log_target, svgd_surrogate_loss
+
+    # Q = 1, alpha = 0.5, a = (0.5, 0): 2 + log(0.75 + eps) + log(1 + eps)
+    value = squashed_log_target(th.tensor([1.0]), 0.5, th.tensor([[0.5, 0.0]]))
+    assert value.item() == pytest.approx(2.0 + math.log(0.75 + SQUASH_EPS) + math.log(1.0 + SQUASH_EPS))
+    # one state, two particles in 1-D: phi = (1, -2), f = (0.3, 0.4): L = -mean(0.3 - 0.8) = 0.25; dL/df = -phi / 2
+    updated = th.tensor([[[0.3], [0.4]]], requires_grad=True)
+    loss = svgd_surrogate_loss(th.tensor([[[1.0], [-2.0]]]), updated)
+    assert loss.item() == pytest.approx(0.25)
+    loss.backward()
+    assert updated.grad.flatten().tolist() == pytest.approx([-0.5, 1.0])
+
+
+def test_per_importance_weights_by_hand():
+    from sb3_maxent.common.buffers import importance_weights
+
+    # N = 4, P = (0.5, 0.25), beta = 1: w = (1/2, 1) / max -> (0.5, 1)
+    assert importance_weights(np.array([0.5, 0.25]), 4, 1.0).tolist() == pytest.approx([0.5, 1.0])
+    # beta = 0: uniform weights
+    assert importance_weights(np.array([0.9, 0.1]), 10, 0.0).tolist() == [1.0, 1.0]

@@ -199,6 +199,21 @@ class EREReplayBuffer(ProgressAwareReplayBuffer):
         return ReplayBufferSamples(*map(self.to_torch, self._samples_at(rows, envs, env)))
 
 
+def importance_weights(probs: np.ndarray, count: int, beta: float) -> np.ndarray:
+    """PER's importance-sampling weights ``w_i = (N P(i))^-beta / max_j w_j`` (Schaul et al. 2016, arXiv
+    1511.05952, section 3.4), normalised by the maximum over the *batch* (``j`` over the sampled transitions),
+    as most implementations do; the paper's maximum is over the buffer. In the ERE window, N and P are the
+    window's.
+
+    :param probs: (B,) sampling probabilities P(i) of the sampled transitions
+    :param count: N, the transitions sampled from
+    :param beta: the importance-sampling exponent
+    :return: (B,) weights in (0, 1]
+    """
+    weights = (count * np.asarray(probs, dtype=np.float64)) ** (-beta)
+    return weights / weights.max()
+
+
 class SumTree:
     """Binary sum tree over ``capacity`` leaves, vectorised with numpy (no Python loop over a batch).
 
@@ -338,8 +353,7 @@ class PrioritizedReplayBuffer(ProgressAwareReplayBuffer):
                 break
             leaves[empty] = leaves_at(np.random.uniform(size=int(empty.sum())) * total)
         probs = self.tree.get(leaves) / total
-        weights = (count * probs) ** (-self.beta)
-        weights = (weights / weights.max()).astype(np.float32).reshape(-1, 1)
+        weights = importance_weights(probs, count, self.beta).astype(np.float32).reshape(-1, 1)
         rows, envs = np.divmod(leaves, self.n_envs)
         data = [self.to_torch(x) for x in self._samples_at(rows, envs, env)]
         return PrioritizedReplayBufferSamples(*data, None, self.to_torch(weights), leaves)

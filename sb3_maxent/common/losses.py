@@ -1,7 +1,9 @@
 """Losses and targets as small pure functions, each with the equation it implements.
 
 Shapes are written in the comments: ``B`` batch size, ``N`` number of critics, ``A`` number of
-discrete actions. Every function is tested against a case computed by hand in ``tests/test_losses.py``.
+discrete actions. Every function is tested against a case computed by hand: in ``tests/test_losses.py``, and
+``soft_q_target``/``huber_td_loss`` in ``tests/test_soft_dqn.py``, ``soft_policy_gradient_loss`` in
+``tests/test_dspg.py``, ``importance_sampled_soft_value`` in ``tests/test_sql.py``.
 """
 
 from __future__ import annotations
@@ -275,3 +277,21 @@ def importance_sampled_soft_value(
     n_samples = q_values.shape[0]
     log_weights = q_values / ent_coef - log_proposal  # (M, B)
     return (ent_coef * (th.logsumexp(log_weights, dim=0) - math.log(n_samples))).unsqueeze(-1)
+
+
+def soft_value_td_target(
+    rewards: th.Tensor, dones: th.Tensor, discounts: th.Tensor | float, next_values: th.Tensor
+) -> th.Tensor:
+    """Soft Q-learning's TD target ``y = r + gamma (1 - d) Vbar(s')`` (Haarnoja et al. 2017, arXiv 1702.08165,
+    eq. 11), with the soft value ``Vbar`` of the target network (:func:`importance_sampled_soft_value`).
+
+    :param rewards: (B, 1)
+    :param dones: (B, 1) termination flags
+    :param discounts: gamma, or (B, 1) per-sample discounts of n-step returns
+    :param next_values: (B, 1) ``Vbar(s')``
+    :return: (B, 1)
+    """
+    batch_size = rewards.shape[0]
+    for name, tensor in (("dones", dones), ("next_values", next_values)):
+        _check_shape(name, tensor, (batch_size, 1))
+    return rewards + (1.0 - dones) * discounts * next_values

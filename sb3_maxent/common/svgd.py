@@ -70,3 +70,33 @@ def svgd_direction(
     attraction = (kernel.unsqueeze(-1) * grad_log_p.unsqueeze(2)).mean(dim=1)  # (B, Ky, D)
     repulsion = kernel_grad.mean(dim=1)
     return attraction + repulsion
+
+
+#: ``epsilon`` of the tanh barrier (the soft Q-learning code's and SB3's tanh correction).
+SQUASH_EPS = 1e-6
+
+
+def squashed_log_target(q_values: th.Tensor, ent_coef: th.Tensor | float, actions: th.Tensor) -> th.Tensor:
+    """The unnormalised log-density SVGD moves the sampler towards: ``Q(s, a) / alpha + sum_d log(1 - a_d^2 + eps)``,
+    ``exp(Q / alpha)`` (Haarnoja et al. 2017, eq. 13) with the authors' tanh barrier that keeps ``a`` inside
+    ``(-1, 1)``.
+
+    :param q_values: (N,) ``Q(s, a)`` of N particles
+    :param ent_coef: alpha
+    :param actions: (N, D) the particles, in ``(-1, 1)``
+    :return: (N,)
+    """
+    return q_values / ent_coef + th.log(1.0 - actions.pow(2) + SQUASH_EPS).sum(dim=-1)
+
+
+def svgd_surrogate_loss(direction: th.Tensor, updated: th.Tensor) -> th.Tensor:
+    """Amortised SVGD's surrogate ``-mean_{s, i} sg(phi(y_i)) . f(s, xi_i)`` (Haarnoja et al. 2017, eq. 14; Wang &
+    Liu 2016): its gradient in the sampler's parameters moves each output ``y_i = f(s, xi_i)`` along ``phi(y_i)``.
+
+    :param direction: (B, Ky, D) the Stein direction at the updated particles (:func:`svgd_direction`)
+    :param updated: (B, Ky, D) the sampler's outputs, differentiable in its parameters
+    :return: scalar loss
+    """
+    if direction.shape != updated.shape:
+        raise ValueError(f"direction {tuple(direction.shape)} and updated {tuple(updated.shape)} must match")
+    return -(direction.detach() * updated).sum(dim=-1).mean()

@@ -15,13 +15,10 @@ from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, ReplayBuff
 
 from sb3_maxent.common.action_spaces import check_bounded_box_action_space
 from sb3_maxent.common.fast import critic_q_values
-from sb3_maxent.common.losses import importance_sampled_soft_value
+from sb3_maxent.common.losses import importance_sampled_soft_value, soft_value_td_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
-from sb3_maxent.common.svgd import svgd_direction
+from sb3_maxent.common.svgd import squashed_log_target, svgd_direction, svgd_surrogate_loss
 from sb3_maxent.sql.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SQLPolicy, SVGDSampler
-
-#: Added inside ``log(1 - a^2 + eps)``, the tanh barrier of the sampler's target density.
-SQUASH_EPS = 1e-6
 
 
 def _tile(observations: PyTorchObs, times: int) -> PyTorchObs:
@@ -212,7 +209,7 @@ class SQL(MaxEntOffPolicyAlgorithm):
                 ent_coef,
                 log_proposal=-action_dim * math.log(2.0),
             )
-            target_q_values = replay_data.rewards + (1.0 - replay_data.dones) * discounts * next_values
+            target_q_values = soft_value_td_target(replay_data.rewards, replay_data.dones, discounts, next_values)
         current_q_values = critic_q_values(self.critic, replay_data.observations, replay_data.actions)
         loss_critic = self._critic_step(current_q_values, target_q_values, replay_data)
 
@@ -228,11 +225,10 @@ class SQL(MaxEntOffPolicyAlgorithm):
             .min(dim=1)
             .values
         )
-        barrier = th.log(1.0 - fixed.pow(2) + SQUASH_EPS).sum(dim=-1).reshape(-1)
-        log_p = q_fixed / ent_coef + barrier  # (B * Kx,)
+        log_p = squashed_log_target(q_fixed, ent_coef, fixed.reshape(-1, action_dim))  # (B * Kx,)
         (grad_log_p,) = th.autograd.grad(log_p.sum(), fixed)  # no parameter receives a gradient
         direction = svgd_direction(fixed.detach(), grad_log_p, updated.detach())  # (B, Ky, D)
-        loss_actor = -(direction.detach() * updated).sum(dim=-1).mean()
+        loss_actor = svgd_surrogate_loss(direction, updated)
         self.actor.optimizer.zero_grad()
         loss_actor.backward()
         self.actor.optimizer.step()
