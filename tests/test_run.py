@@ -42,7 +42,9 @@ def test_temperature_modes(model_class, ent_coef, low, high):
     # train() runs last in each iteration of learn(), so its values are still in the logger
     values = model.logger.name_to_value
     assert low - 1e-6 <= values["train/ent_coef"] <= high + 1e-6
-    assert {"train/ent_coef", "train/entropy", "train/target_entropy", "train/n_updates"} <= set(values)
+    assert {"train/ent_coef", "train/entropy", "train/n_updates"} <= set(values)
+    # a target entropy is logged only where alpha can be learned (SoftDQN's never is)
+    assert ("train/target_entropy" in values) == model_class.LEARNABLE_TEMPERATURE
     assert ("train/ent_coef_loss" in values) == str(ent_coef).startswith("auto")
     assert 0.0 <= values["train/entropy"] <= math.log(2) + 1e-6
 

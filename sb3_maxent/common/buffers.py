@@ -22,6 +22,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
+from sb3_maxent.common.schedules import AnnealedValue
+
 
 class PrioritizedReplayBufferSamples(NamedTuple):
     """SB3's ``ReplayBufferSamples`` plus importance weights and the sampled transitions' indices."""
@@ -170,7 +172,7 @@ class EREReplayBuffer(ProgressAwareReplayBuffer):
     @property
     def eta(self) -> float:
         """eta now: linear from eta0 to 1 over training."""
-        return self.eta0 + (1.0 - self.eta0) * (1.0 - self.progress_remaining)
+        return AnnealedValue(self.eta0, 1.0)(self.progress_remaining)
 
     def window(self, k: int, sweep_length: int) -> int:
         """``c_k``, in transitions, for the k-th of ``sweep_length`` updates (never more than stored)."""
@@ -309,7 +311,7 @@ class PrioritizedReplayBuffer(ProgressAwareReplayBuffer):
     @property
     def beta(self) -> float:
         """beta now: linear from beta0 to 1 over training."""
-        return self.beta0 + (1.0 - self.beta0) * (1.0 - self.progress_remaining)
+        return AnnealedValue(self.beta0, 1.0)(self.progress_remaining)
 
     def add(self, *args: Any, **kwargs: Any) -> None:
         row = self.pos

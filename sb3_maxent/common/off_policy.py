@@ -93,6 +93,10 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
     temperature: Temperature
     entropy_measure: EntropyMeasure
 
+    #: Whether alpha can be learned (``ent_coef="auto"``); a class that cannot says why in the next attribute.
+    LEARNABLE_TEMPERATURE: ClassVar[bool] = True
+    FIXED_TEMPERATURE_REASON: ClassVar[str] = ""
+
     def __init__(
         self,
         policy: Any,
@@ -110,6 +114,11 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         **kwargs: Any,
     ):
         check_ent_coef(ent_coef)
+        if not self.LEARNABLE_TEMPERATURE and isinstance(ent_coef, str) and ent_coef.strip().lower().startswith("auto"):
+            raise ValueError(
+                f"{type(self).__name__} does not learn its temperature (ent_coef={ent_coef!r}): "
+                f"{self.FIXED_TEMPERATURE_REASON}"
+            )
         if matmul_precision not in MATMUL_PRECISIONS:
             raise ValueError(
                 f"matmul_precision={matmul_precision!r}: use None (torch's setting) or one of {MATMUL_PRECISIONS[1:]}"
@@ -425,7 +434,8 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         for key, values in logs.items():
             self.logger.record(f"train/{key}", float(np.mean(values)))
-        self.logger.record("train/target_entropy", self.temperature.target_entropy(progress_remaining))
+        if self.LEARNABLE_TEMPERATURE:  # no target is logged where alpha is never learned
+            self.logger.record("train/target_entropy", self.temperature.target_entropy(progress_remaining))
 
     def learn(
         self: SelfMaxEntAlgorithm,

@@ -62,6 +62,11 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
     :param _init_setup_model: whether to build the networks when the instance is created
     """
 
+    LEARNABLE_TEMPERATURE = False
+    FIXED_TEMPERATURE_REASON = (
+        "its policy is softmax(Q / alpha), so alpha itself sets the entropy. Use a constant (e.g. 0.1) or an "
+        "annealed temperature (e.g. 'exp_1_0.01'), or SACD for a learned one."
+    )
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": MlpPolicy,
         "CnnPolicy": CnnPolicy,
@@ -134,18 +139,12 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
         check_discrete_action_space(action_space, "SoftDQN", "sb3_maxent.MaxEntSAC")
 
     def _default_target_entropy(self) -> float:
-        # not used to learn alpha (refused above); logged beside the measured entropy: 0.5 log|A|
+        # never used: alpha is not learned (LEARNABLE_TEMPERATURE), and no target is logged
         return 0.5 * math.log(self.action_space.n)  # type: ignore[attr-defined]
 
     def _setup_model(self) -> None:
         super()._setup_model()
         schedule = self.temperature.schedule
-        if schedule is None:  # a learned temperature
-            raise ValueError(
-                f"SoftDQN does not learn its temperature (ent_coef={self.ent_coef!r}): its policy is "
-                "softmax(Q / alpha), so alpha itself sets the entropy. Use a constant (e.g. 0.1) or an annealed "
-                "temperature (e.g. 'exp_1_0.01'), or SACD for a learned one."
-            )
         if min(schedule.start, schedule.end) <= 0:
             raise ValueError(
                 f"SoftDQN needs a temperature > 0 (got ent_coef={self.ent_coef!r}): with alpha = 0 soft Q-learning "

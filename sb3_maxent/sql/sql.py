@@ -90,6 +90,11 @@ class SQL(MaxEntOffPolicyAlgorithm):
     :param _init_setup_model: whether to build the networks when the instance is created
     """
 
+    LEARNABLE_TEMPERATURE = False
+    FIXED_TEMPERATURE_REASON = (
+        "its SVGD sampler has no density, so there is no entropy to match a target with. Use a constant "
+        "(e.g. 0.1) or an annealed one ('lin_0.5_0.05')."
+    )
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": MlpPolicy,
         "CnnPolicy": CnnPolicy,
@@ -131,11 +136,6 @@ class SQL(MaxEntOffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        if isinstance(ent_coef, str) and ent_coef.strip().lower().startswith("auto"):
-            raise ValueError(
-                f"SQL does not support ent_coef={ent_coef!r}: its SVGD sampler has no density, so there is no "
-                "entropy to match a target with. Use a constant (e.g. 0.1) or an annealed one ('lin_0.5_0.05')."
-            )
         if int(n_value_particles) < 1:
             raise ValueError(f"n_value_particles must be >= 1, got {n_value_particles}")
         n_fixed, n_updated = svgd_particle_split(int(n_svgd_particles), float(kernel_update_ratio))
@@ -184,7 +184,7 @@ class SQL(MaxEntOffPolicyAlgorithm):
         check_bounded_box_action_space(action_space, "SQL")
 
     def _default_target_entropy(self) -> float:
-        """``-dim(A)``: logged as ``train/target_entropy`` only (the temperature is never learned)."""
+        """``-dim(A)``: never used (the temperature is never learned, and no target is logged)."""
         return -float(np.prod(self.action_space.shape))  # type: ignore[arg-type]
 
     def _gradient_step(
