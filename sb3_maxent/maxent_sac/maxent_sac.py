@@ -384,7 +384,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm, SAC):
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
         """Collection actions after the warm-up: OAC's exploration policy when ``exploration="oac"``, else a
-        sample of the policy drawn directly from the actor (:meth:`_policy_sample`) where SB3's ``predict``
+        sample of the policy drawn directly from the actor (:meth:`_collection_sample`) where SB3's ``predict``
         would only add bookkeeping (one actor, array observations, no gSDE)."""
         if self.num_timesteps < learning_starts:
             return super()._sample_action(learning_starts, action_noise, n_envs)
@@ -396,7 +396,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm, SAC):
         else:
             # SB3 stores scale(unscale(a)): the same float round trip keeps the stored actions bit for bit SB3's;
             # the actor's output is flat, (n_envs, D), and SB3's predict gives the space's shape, e.g. (n, 2, 2)
-            sample = self._policy_sample(self._last_obs).reshape((-1, *self.action_space.shape))  # type: ignore[misc]
+            sample = self._collection_sample(self._last_obs).reshape((-1, *self.action_space.shape))  # type: ignore[misc]
             unscaled_action = self.policy.unscale_action(sample)
             scaled_action = self.policy.scale_action(unscaled_action)
         scaled_action = scaled_action.reshape((-1, *self.action_space.shape))  # type: ignore[misc]
@@ -404,7 +404,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm, SAC):
             scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
         return self.policy.unscale_action(scaled_action), scaled_action
 
-    def _policy_sample(self, observation: np.ndarray) -> np.ndarray:
+    def _collection_sample(self, observation: np.ndarray) -> np.ndarray:
         """``tanh(mu + sigma * eps)``, ``eps ~ N(0, I)``: a sample of the squashed Gaussian policy, in [-1, 1].
 
         The distribution SB3's ``predict(deterministic=False)`` samples, without building a
