@@ -15,8 +15,10 @@ writes ``<out>/<env>/<variant>/seed<k>_<steps>.csv`` when it ends (one row per e
 training CPU seconds so far and env-steps per CPU second, which leave the evaluations out, and the diagnostics
 the algorithm logged last: mean Q and target, entropy and its target, alpha, losses). A run whose CSV exists is
 skipped, so a benchmark stopped and started again, here or on another machine with the same ``--out``, resumes
-where it stopped and never repeats a finished run. Runs go part by part (the suite's ``parts``), then seed by
-seed, task by task: a benchmark cut short still holds whole seeds of the first comparisons.
+where it stopped and never repeats a finished run. A run in progress holds ``<csv>.claim``, so processes started
+side by side on one results folder share the plan instead of running the same run twice. Runs go part by part
+(the suite's ``parts``), then seed by seed, task by task: a benchmark cut short still holds whole seeds of the
+first comparisons.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import csv
 import multiprocessing
 import os
 import re
+import socket
 import sys
 import time
 from dataclasses import dataclass
@@ -200,12 +203,40 @@ def plan(
     return jobs
 
 
+#: A claim older than this is taken to be left by a process that died (a 100k-step run takes well under it).
+CLAIM_TIMEOUT_S = 6 * 3600
+
+
+def claim(job: Job, out: Path) -> bool:
+    """Claim a run for this process: create ``<csv>.claim`` atomically. False when the run is done, or claimed by
+    another live process (here or on another machine sharing ``out``); a claim older than ``CLAIM_TIMEOUT_S`` is
+    taken over."""
+    path = job.path(out)
+    if path.exists():
+        return False
+    marker = path.with_suffix(".claim")
+    marker.parent.mkdir(parents=True, exist_ok=True)
+    if marker.exists() and time.time() - marker.stat().st_mtime > CLAIM_TIMEOUT_S:
+        marker.unlink(missing_ok=True)
+    try:
+        descriptor = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+    except FileExistsError:
+        return False
+    with os.fdopen(descriptor, "w") as file:
+        file.write(f"{socket.gethostname()} {os.getpid()} {time.time():.0f}\n")
+    return True
+
+
 def _run_job_in_worker(args: tuple[Job, Path, int, int]) -> tuple[Job, str]:
     job, out, eval_freq, eval_episodes = args
+    if not claim(job, out):
+        return job, "skipped: done or claimed by another process"
     try:
         return job, str(run_job(job, out, eval_freq, eval_episodes))
     except Exception as error:  # one failed run must not stop the others; it is reported and not written
         return job, f"FAILED: {type(error).__name__}: {error}"
+    finally:
+        job.path(out).with_suffix(".claim").unlink(missing_ok=True)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,6 +1,7 @@
 """The benchmark runner and its report: the plan's order, one CSV per run, resume, rliable's aggregate."""
 
 import csv
+import os
 
 import numpy as np
 import pytest
@@ -96,3 +97,15 @@ def test_report_normalises_pairs_runs_and_aggregates_with_rliable(tmp_path):
     assert "1.00 [1.00, 1.00]" in text  # SACD beats DQN on every pair: P(SACD > DQN) = 1
     assert "AUC" in report.task_tables(runs, "discrete")
     assert variant_names(suite, None)[0] == "DQN"
+
+
+def test_a_claimed_run_is_left_to_its_process(tmp_path):
+    job = run.Job("discrete", "SACD", "CartPole-v1", 0, 100)
+    assert run.claim(job, tmp_path)
+    assert not run.claim(job, tmp_path)  # another process sees the claim
+    outcome = run._run_job_in_worker((job, tmp_path, 50, 1))[1]
+    assert outcome.startswith("skipped")
+    marker = job.path(tmp_path).with_suffix(".claim")
+    old = marker.stat().st_mtime - run.CLAIM_TIMEOUT_S - 1
+    os.utime(marker, (old, old))  # a claim left by a process that died
+    assert run.claim(job, tmp_path)
