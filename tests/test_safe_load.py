@@ -14,7 +14,7 @@ from gymnasium import spaces
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from sb3_maxent import SACD, MaxEntSAC, SoftDQN
+from sb3_maxent import DSPG, SACD, SQL, MaxEntSAC, SoftDQN
 from sb3_maxent.cli import main
 from sb3_maxent.common.checks import NonFiniteValueError, VecCheckFinite
 from sb3_maxent.common.serialization import (
@@ -26,7 +26,8 @@ from sb3_maxent.common.serialization import (
 )
 from sb3_maxent.zoo.hyperparams import ConfigError, load_hyperparams
 
-MODELS = [(SACD, "CartPole-v1"), (MaxEntSAC, "Pendulum-v1"), (SoftDQN, "CartPole-v1")]
+MODELS = [(SACD, "CartPole-v1"), (MaxEntSAC, "Pendulum-v1"), (SoftDQN, "CartPole-v1"), (DSPG, "Pendulum-v1")]
+MODELS.append((SQL, "Pendulum-v1"))
 SMALL = dict(buffer_size=200, learning_starts=20, batch_size=8, policy_kwargs=dict(net_arch=[8]))
 
 
