@@ -354,6 +354,18 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         self.critic.optimizer.step()
         return loss
 
+    def _actors_step(self, losses: list[th.Tensor]) -> float:
+        """One optimizer step of every actor (the ensemble's members, or the one actor) on its own loss: the
+        losses are summed for one backward pass, each reaching only its own member's parameters. Returns their mean.
+        """
+        for actor in self.actors:
+            actor.optimizer.zero_grad()
+        total = th.stack(losses)
+        total.sum().backward()
+        for actor in self.actors:
+            actor.optimizer.step()
+        return total.mean().item()
+
     def _optimizers(self) -> list[th.optim.Optimizer]:
         """Optimizers whose learning rate follows ``learning_rate`` (the temperature's included, as in SB3)."""
         optimizers = [*(actor.optimizer for actor in self.actors), self.critic.optimizer]

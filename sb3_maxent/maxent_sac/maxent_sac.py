@@ -489,15 +489,10 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm, SAC):
             frozen=True,
         ).reshape(len(self.actors), self.n_entropy_samples, batch_size, -1)  # (K, M, B, N)
         losses_actor = [actor_loss(q_values_pi[k], entropy, ent_coef) for k, (_, _, entropy) in enumerate(samples)]
-        for actor in self.actors:
-            actor.optimizer.zero_grad()
-        th.stack(losses_actor).sum().backward()
-        for actor in self.actors:
-            actor.optimizer.step()
+        loss_actor = self._actors_step(losses_actor)
 
         # the entropy estimate (Shannon, one sample: -log pi(a~|s)), members averaged, for the temperature
         entropy = th.stack([entropy for _, _, entropy in samples]).mean(dim=0)
-        loss_actor = th.stack(losses_actor).mean().item()
         losses = {"critic_loss": loss_critic.item(), "actor_loss": loss_actor}
         if self._entropy_clamped:  # Tsallis: the fraction of per-dimension terms at the authors' density bounds
             losses["entropy_clamped"] = float(np.mean(self._entropy_clamped))

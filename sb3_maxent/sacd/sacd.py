@@ -237,13 +237,8 @@ class SACD(MaxEntOffPolicyAlgorithm):
             entropy = self.entropy_measure.categorical(log_probs)  # (B,), exact
             entropies.append(entropy)
             losses_actor.append(discrete_actor_loss(probs, q_values_pi, entropy, ent_coef))
-        for actor in self.actors:
-            actor.optimizer.zero_grad()
-        th.stack(losses_actor).sum().backward()
-        for actor in self.actors:
-            actor.optimizer.step()
+        loss_actor = self._actors_step(losses_actor)
 
         # the entropy of the batch's policy (before this actor step; members averaged), for the temperature
         entropy = th.stack(entropies).mean(dim=0)
-        loss_actor = th.stack(losses_actor).mean().item()
         return entropy.detach(), {"critic_loss": loss_critic.item(), "actor_loss": loss_actor}
