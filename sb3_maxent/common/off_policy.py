@@ -25,10 +25,11 @@ from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 
 from sb3_maxent.common.buffers import PrioritizedReplayBufferSamples, ProgressAwareReplayBuffer
 from sb3_maxent.common.entropies import EntropyMeasure, make_entropy_measure
-from sb3_maxent.common.fast import policy_optimizer_kwargs, polyak_update_foreach
 from sb3_maxent.common.losses import critic_loss
+from sb3_maxent.common.optimizers import policy_optimizer_kwargs
 from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
 from sb3_maxent.common.serialization import ModelArchive, ModelLoadError, check_finite_tensors, load_pickle
+from sb3_maxent.common.target_updates import polyak_update_foreach
 from sb3_maxent.common.temperature import Temperature, check_ent_coef
 
 SelfMaxEntAlgorithm = TypeVar("SelfMaxEntAlgorithm", bound="MaxEntOffPolicyAlgorithm")

@@ -17,6 +17,7 @@ from stable_baselines3.sac import SAC
 from stable_baselines3.sac.policies import Actor, SACPolicy
 
 from sb3_maxent.common.action_spaces import check_bounded_box_action_space
+from sb3_maxent.common.critics import critic_q_values
 from sb3_maxent.common.entropies import (
     EntropyMeasure,
     gaussian_entropy,
@@ -24,7 +25,6 @@ from sb3_maxent.common.entropies import (
     tsallis_clamped_fraction,
 )
 from sb3_maxent.common.exploration import oac_shifted_mean, q_upper_bound
-from sb3_maxent.common.fast import critic_q_values
 from sb3_maxent.common.losses import actor_loss, soft_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
 from sb3_maxent.maxent_sac.policies import CnnPolicy, MlpPolicy, MultiInputPolicy

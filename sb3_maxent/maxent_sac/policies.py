@@ -9,7 +9,8 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, Combine
 from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.sac.policies import SACPolicy
 
-from sb3_maxent.common.fast import BatchedContinuousCritic, policy_optimizer_kwargs
+from sb3_maxent.common.critics import BatchedContinuousCritic
+from sb3_maxent.common.optimizers import policy_optimizer_kwargs
 from sb3_maxent.common.serialization import SafePolicyLoadMixin
 
 
@@ -17,7 +18,7 @@ class MaxEntSACPolicy(SafePolicyLoadMixin, SACPolicy):
     """SB3's ``SACPolicy`` (same actor, critics, initialisation and defaults) with two speed options.
 
     :param batched_critics: evaluate the ``n_critics`` Q-networks as one batched network
-        (:class:`~sb3_maxent.common.fast.BatchedContinuousCritic`) instead of a loop; the same numbers.
+        (:class:`~sb3_maxent.common.critics.BatchedContinuousCritic`) instead of a loop; the same numbers.
         ``False`` builds SB3's ``ContinuousCritic``.
     :param fused_optimizer: give Adam/AdamW ``fused=True`` (one kernel per step) unless ``optimizer_kwargs``
         already chooses an implementation (``fused``, ``foreach``, ...). It is applied when the optimizers

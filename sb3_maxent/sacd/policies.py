@@ -18,7 +18,7 @@ from stable_baselines3.common.torch_layers import (
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from sb3_maxent.common.fast import policy_optimizer_kwargs
+from sb3_maxent.common.optimizers import policy_optimizer_kwargs
 from sb3_maxent.common.serialization import SafePolicyLoadMixin
 
 
@@ -162,7 +162,7 @@ class SACDPolicy(SafePolicyLoadMixin, BasePolicy):
     :param share_features_extractor: share the features extractor between actor and critics
     :param fused_optimizer: give Adam/AdamW ``fused=True`` (one kernel per step, the same update to float
         rounding) unless ``optimizer_kwargs`` chooses an implementation; not stored in ``optimizer_kwargs``
-        (:func:`~sb3_maxent.common.fast.fused_optimizer_kwargs`)
+        (:func:`~sb3_maxent.common.optimizers.fused_optimizer_kwargs`)
     """
 
     actor: DiscreteActor

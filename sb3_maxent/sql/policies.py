@@ -19,7 +19,8 @@ from stable_baselines3.common.torch_layers import (
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from sb3_maxent.common.fast import BatchedContinuousCritic, policy_optimizer_kwargs
+from sb3_maxent.common.critics import BatchedContinuousCritic
+from sb3_maxent.common.optimizers import policy_optimizer_kwargs
 from sb3_maxent.common.serialization import SafePolicyLoadMixin
 
 

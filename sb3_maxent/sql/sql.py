@@ -14,7 +14,7 @@ from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
 from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, ReplayBufferSamples, Schedule
 
 from sb3_maxent.common.action_spaces import check_bounded_box_action_space
-from sb3_maxent.common.fast import critic_q_values
+from sb3_maxent.common.critics import critic_q_values
 from sb3_maxent.common.losses import importance_sampled_soft_value, soft_value_td_target
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
 from sb3_maxent.common.svgd import squashed_log_target, svgd_direction, svgd_surrogate_loss

@@ -1,4 +1,5 @@
-"""The speed paths compute what the plain computations compute (sb3_maxent.common.fast, docs/guide/performance.md)."""
+"""The batched critic, fused optimizers and foreach target updates compute what SB3's plain ones compute
+(sb3_maxent.common.critics, .optimizers, .target_updates; docs/guide/performance.md)."""
 
 import gymnasium as gym
 import numpy as np
@@ -10,13 +11,10 @@ from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.utils import polyak_update
 
 from sb3_maxent import SACD, MaxEntSAC
-from sb3_maxent.common.fast import (
-    BatchedContinuousCritic,
-    frozen_parameters,
-    fused_optimizer_kwargs,
-    polyak_update_foreach,
-)
+from sb3_maxent.common.critics import BatchedContinuousCritic, frozen_parameters
 from sb3_maxent.common.off_policy import float32_matmul_precision
+from sb3_maxent.common.optimizers import fused_optimizer_kwargs
+from sb3_maxent.common.target_updates import polyak_update_foreach
 
 OBS_SPACE = spaces.Box(-1.0, 1.0, (5,))
 ACTION_SPACE = spaces.Box(-1.0, 1.0, (3,))

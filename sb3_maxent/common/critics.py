@@ -1,66 +1,25 @@
-"""Faster forms of SB3's building blocks that compute the same numbers (docs/guide/performance.md).
+"""The critics' computations, batched: SB3's numbers with fewer kernel launches (docs/guide/performance.md).
 
 - :class:`BatchedContinuousCritic`: SB3's ``ContinuousCritic`` with its ``n_critics`` MLPs evaluated as one
   batched network (``baddbmm`` over stacked weights) instead of a Python loop over ``nn.Sequential``. It is
   built *from* SB3's critic, so for a given seed it starts from the same weights, and it loads the state
   dicts of SB3's critic (``qf0.0.weight``, ...).
-- :func:`fused_optimizer_kwargs`: Adam's single fused kernel per step instead of one loop over the
-  parameters (the same update to float rounding).
-- :func:`polyak_update_foreach`: the target update of SB3's ``polyak_update`` as two ``_foreach`` calls.
+- :func:`critic_q_values`: every critic at (s, a) as one (B, n_critics) tensor, for SB3's critic or the batched one.
 - :func:`frozen_parameters`: a forward pass that builds no graph to a module's parameters, for losses whose
   gradient must reach the inputs only (SAC's actor loss through the critics).
 
-Each is checked against the plain computation in ``tests/test_fast.py``.
+Each is checked against the plain computation in ``tests/test_critics.py``.
 """
 
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import torch as th
 from stable_baselines3.common.policies import ContinuousCritic
 from torch import nn
-
-#: Optimizers that have a fused kernel (CPU and CUDA) in the torch versions this package supports.
-_FUSED_OPTIMIZERS = (th.optim.Adam, th.optim.AdamW)
-#: Options of an optimizer that choose its implementation: when the user sets one, it is left alone.
-_IMPLEMENTATION_KEYS = ("fused", "foreach", "differentiable", "capturable")
-
-
-def fused_optimizer_kwargs(optimizer_class: type[th.optim.Optimizer], optimizer_kwargs: dict[str, Any]) -> dict:
-    """``optimizer_kwargs`` plus ``fused=True`` for Adam and AdamW, unless the user chose an implementation.
-
-    The fused kernel runs one pass over all parameters per step instead of about ten tensor operations
-    per parameter; the update is the same to float rounding. Any other optimizer is left as it is.
-    """
-    if not (isinstance(optimizer_class, type) and issubclass(optimizer_class, _FUSED_OPTIMIZERS)):
-        return dict(optimizer_kwargs)
-    if any(key in optimizer_kwargs for key in _IMPLEMENTATION_KEYS):
-        return dict(optimizer_kwargs)
-    return {**optimizer_kwargs, "fused": True}
-
-
-def policy_optimizer_kwargs(policy: Any) -> dict[str, Any]:
-    """The keyword arguments for every optimizer of ``policy``: its ``optimizer_kwargs``, plus ``fused=True``
-    when the policy has ``fused_optimizer=True`` (the package's policies; SB3's have no such attribute)."""
-    if getattr(policy, "fused_optimizer", False):
-        return fused_optimizer_kwargs(policy.optimizer_class, policy.optimizer_kwargs)
-    return dict(policy.optimizer_kwargs)
-
-
-def polyak_update_foreach(params: Iterable[th.Tensor], target_params: Iterable[th.Tensor], tau: float) -> None:
-    """``target <- (1 - tau) target + tau param`` for every pair, as SB3's ``polyak_update`` (same operations,
-    ``mul_`` then ``add_``, in the same order), in two ``_foreach`` calls instead of a loop."""
-    params, target_params = list(params), list(target_params)
-    if len(params) != len(target_params):
-        raise ValueError(f"{len(params)} parameters but {len(target_params)} target parameters")
-    if not params:
-        return
-    with th.no_grad():
-        th._foreach_mul_(target_params, 1.0 - tau)
-        th._foreach_add_(target_params, params, alpha=tau)
 
 
 @contextlib.contextmanager
