@@ -26,6 +26,7 @@ from sb3_maxent.common.entropies import (
 )
 from sb3_maxent.common.exploration import oac_shifted_mean, q_upper_bound
 from sb3_maxent.common.losses import actor_loss, soft_target
+from sb3_maxent.common.observations import repeat_observations
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
 from sb3_maxent.maxent_sac.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
@@ -425,12 +426,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm, SAC):
 
     def _repeat(self, observations: PyTorchObs, times: int | None = None) -> PyTorchObs:
         """The batch stacked ``times`` (default: ``n_entropy_samples``) times, copy j in rows ``j*B .. (j+1)*B``."""
-        m = self.n_entropy_samples if times is None else times
-        if m == 1:
-            return observations
-        if isinstance(observations, dict):
-            return {key: th.cat([value] * m) for key, value in observations.items()}
-        return th.cat([observations] * m)
+        return repeat_observations(observations, self.n_entropy_samples if times is None else times, "blocks")
 
     def _sample_policy(self, observations: PyTorchObs, actor: Actor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """``n_entropy_samples`` reparameterised actions per state: actions (M*B, D), log pi (M, B), H (B, 1).

@@ -11,21 +11,15 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
-from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, ReplayBufferSamples, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
 
 from sb3_maxent.common.action_spaces import check_bounded_box_action_space
 from sb3_maxent.common.critics import critic_q_values
 from sb3_maxent.common.losses import importance_sampled_soft_value, soft_value_td_target
+from sb3_maxent.common.observations import repeat_observations
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
 from sb3_maxent.common.svgd import squashed_log_target, svgd_direction, svgd_surrogate_loss
 from sb3_maxent.sql.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SQLPolicy, SVGDSampler
-
-
-def _tile(observations: PyTorchObs, times: int) -> PyTorchObs:
-    """Each state repeated ``times`` times in a row (``repeat_interleave``), matching (B, K, ...) -> (B*K, ...)."""
-    if isinstance(observations, dict):
-        return {key: value.repeat_interleave(times, dim=0) for key, value in observations.items()}
-    return observations.repeat_interleave(times, dim=0)
 
 
 def svgd_particle_split(n_particles: int, kernel_update_ratio: float) -> tuple[int, int]:
@@ -198,7 +192,7 @@ class SQL(MaxEntOffPolicyAlgorithm):
             next_q_values = (
                 critic_q_values(
                     self.critic_target,
-                    _tile(replay_data.next_observations, self.n_value_particles),
+                    repeat_observations(replay_data.next_observations, self.n_value_particles, "interleaved"),
                     proposal.reshape(-1, action_dim),
                 )
                 .min(dim=1)
@@ -220,7 +214,10 @@ class SQL(MaxEntOffPolicyAlgorithm):
         updated = actions[:, n_fixed:]
         q_fixed = (
             critic_q_values(
-                self.critic, _tile(replay_data.observations, n_fixed), fixed.reshape(-1, action_dim), frozen=True
+                self.critic,
+                repeat_observations(replay_data.observations, n_fixed, "interleaved"),
+                fixed.reshape(-1, action_dim),
+                frozen=True,
             )
             .min(dim=1)
             .values
