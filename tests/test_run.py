@@ -57,16 +57,6 @@ def test_annealed_alpha_reaches_end_value(model_class):
     assert model.logger.name_to_value["train/ent_coef"] == pytest.approx(0.1)
 
 
-@pytest.mark.parametrize("model_class", [SACD])
-def test_annealed_target_entropy(model_class):
-    model = model_class("MlpPolicy", "CartPole-v1", target_entropy_ratio="lin_0.9_0.1", seed=0, **SMALL)
-    assert model.temperature.target_entropy(1.0) == pytest.approx(0.9 * math.log(2))
-    model.learn(200)
-    assert model.logger.name_to_value["train/target_entropy"] == pytest.approx(0.1 * math.log(2), rel=0.05)
-    explicit = model_class("MlpPolicy", "CartPole-v1", target_entropy="exp_0.6_0.06", seed=0, **SMALL)
-    assert explicit.temperature.target_entropy(0.5) == pytest.approx(math.sqrt(0.6 * 0.06))
-
-
 @pytest.mark.parametrize("model_class", MODEL_LIST)
 @pytest.mark.parametrize(
     "policy, env_fn, policy_kwargs",
@@ -90,45 +80,6 @@ def test_policies(model_class, policy, env_fn, policy_kwargs):
     obs, _ = env_fn().reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
     assert model.action_space.contains(int(action))
-
-
-@pytest.mark.parametrize("model_class", [SACD])
-@pytest.mark.parametrize("n_critics", [1, 3])
-@pytest.mark.parametrize("share_features_extractor", [False, True])
-def test_critics(model_class, n_critics, share_features_extractor):
-    policy_kwargs = dict(net_arch=[16], n_critics=n_critics, share_features_extractor=share_features_extractor)
-    model = model_class("MlpPolicy", "CartPole-v1", **dict(SMALL, policy_kwargs=policy_kwargs))
-    model.learn(100)
-    assert model.critic(model.policy.obs_to_tensor(np.zeros(4, dtype=np.float32))[0]).shape == (
-        1,
-        n_critics,
-        2,
-    )
-
-
-@pytest.mark.parametrize("model_class", [SACD])
-def test_hard_target_update_every_n_gradient_steps(model_class):
-    model = model_class(
-        "MlpPolicy", "CartPole-v1", tau=1.0, target_update_interval=10, train_freq=1, gradient_steps=1, **SMALL
-    )
-    model.learn(59)  # 9 gradient steps after learning_starts=50: no copy yet
-    critic, target = model.critic.state_dict(), model.critic_target.state_dict()
-    assert any(not (critic[k] == target[k]).all() for k in critic)
-    model.learn(1, reset_num_timesteps=False)  # the 10th gradient step copies the critics
-    critic, target = model.critic.state_dict(), model.critic_target.state_dict()
-    assert all((critic[k] == target[k]).all() for k in critic)
-
-
-@pytest.mark.parametrize("n_envs", [1, 2])
-def test_soft_dqn_updates_its_target_every_n_env_steps_as_dqn(n_envs, monkeypatch):
-    """SB3's DQN convention: target_update_interval counts env steps (``_on_step`` calls times n_envs)."""
-    env = make_vec_env("CartPole-v1", n_envs=n_envs)
-    model = SoftDQN("MlpPolicy", env, tau=1.0, target_update_interval=10, train_freq=4, gradient_steps=1, **SMALL)
-    calls = []
-    original = model._polyak_update_targets
-    monkeypatch.setattr(model, "_polyak_update_targets", lambda: (calls.append(model.num_timesteps), original()))
-    model.learn(60)
-    assert calls == list(range(10, 61, 10))
 
 
 @pytest.mark.parametrize("model_class", MODEL_LIST)

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_maxent import SoftDQN
 from sb3_maxent.common.losses import huber_td_loss, soft_q_target
@@ -85,3 +86,15 @@ def test_policy_saved_alone_keeps_its_temperature(tmp_path):
     # and a whole model round trip keeps it too
     model.save(tmp_path / "model.zip")
     assert SoftDQN.load(tmp_path / "model.zip").policy.temperature == pytest.approx(0.05)
+
+
+@pytest.mark.parametrize("n_envs", [1, 2])
+def test_soft_dqn_updates_its_target_every_n_env_steps_as_dqn(n_envs, monkeypatch):
+    """SB3's DQN convention: target_update_interval counts env steps (``_on_step`` calls times n_envs)."""
+    env = make_vec_env("CartPole-v1", n_envs=n_envs)
+    model = SoftDQN("MlpPolicy", env, tau=1.0, target_update_interval=10, train_freq=4, gradient_steps=1, **SMALL)
+    calls = []
+    original = model._polyak_update_targets
+    monkeypatch.setattr(model, "_polyak_update_targets", lambda: (calls.append(model.num_timesteps), original()))
+    model.learn(60)
+    assert calls == list(range(10, 61, 10))
