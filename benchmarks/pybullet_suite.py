@@ -45,6 +45,7 @@ import torch as th
 from stable_baselines3 import SAC
 
 from benchmarks.common import CurveEvaluator, plot_curves
+from benchmarks.suites import PYBULLET_COMMON
 from sb3_maxent import DSPG, SQL, EREReplayBuffer, MaxEntSAC, PrioritizedEREReplayBuffer, PrioritizedReplayBuffer
 from sb3_maxent.envs import register_env_package
 
@@ -55,19 +56,9 @@ TASKS = [
     "HopperBulletEnv-v0",
 ]
 
-#: rl_zoo3's SAC settings for the PyBullet tasks, with the three changes the module docstring gives.
-COMMON: dict[str, Any] = {
-    "learning_rate": 7.3e-4,
-    "buffer_size": 300_000,
-    "batch_size": 256,
-    "ent_coef": "auto",
-    "gamma": 0.98,
-    "tau": 0.02,
-    "train_freq": 8,
-    "gradient_steps": 8,
-    "learning_starts": 1000,
-    "policy_kwargs": {"net_arch": [64, 64]},
-}
+#: rl_zoo3's SAC settings for the PyBullet tasks, with the three changes the module docstring gives: the
+#: benchmark's setting (benchmarks.suites) with learning_starts 1000 for these 20k-step runs.
+COMMON: dict[str, Any] = {**PYBULLET_COMMON, "learning_starts": 1000}
 
 #: group -> variant -> (class, constructor arguments over COMMON)
 GROUPS: dict[str, dict[str, tuple[type, dict[str, Any]]]] = {

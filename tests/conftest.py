@@ -1,3 +1,5 @@
+import os
+
 import pytest
 import torch as th
 
@@ -8,3 +10,14 @@ th.set_num_threads(1)
 @pytest.fixture(autouse=True)
 def _single_thread():
     th.set_num_threads(1)
+
+
+@pytest.fixture
+def postgres_url():
+    """The PostgreSQL server CI starts (.ci/postgres.sh); skipped without one, failed where CI requires it."""
+    url = os.environ.get("SB3_MAXENT_TEST_POSTGRES_URL")
+    if not url:
+        if os.environ.get("SB3_MAXENT_REQUIRE_POSTGRES") == "1":
+            pytest.fail("SB3_MAXENT_TEST_POSTGRES_URL is not set but SB3_MAXENT_REQUIRE_POSTGRES=1")
+        pytest.skip("no PostgreSQL server: set SB3_MAXENT_TEST_POSTGRES_URL (see .ci/postgres.sh)")
+    return url

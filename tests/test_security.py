@@ -401,22 +401,13 @@ def test_a_diverged_trial_fails_with_its_reason_counts_and_is_never_best(tmp_pat
     _count("tuning divergence")
 
 
-def _postgres_url():
-    url = os.environ.get("SB3_MAXENT_TEST_POSTGRES_URL")
-    if not url:
-        if os.environ.get("SB3_MAXENT_REQUIRE_POSTGRES") == "1":
-            pytest.fail("SB3_MAXENT_TEST_POSTGRES_URL is not set but SB3_MAXENT_REQUIRE_POSTGRES=1")
-        pytest.skip("no PostgreSQL server: set SB3_MAXENT_TEST_POSTGRES_URL (see .ci/postgres.sh)")
-    return url
-
-
 @pytest.mark.parametrize("where", ["url", "environment"])
-def test_the_postgres_password_never_leaks(where, tmp_path):
+def test_the_postgres_password_never_leaks(where, tmp_path, postgres_url):
     from sqlalchemy.engine import make_url
 
     from sb3_maxent.zoo.tuning import PASSWORD_ENV
 
-    url = make_url(_postgres_url())
+    url = make_url(postgres_url)
     password = url.password
     assert password
     env = dict(os.environ)

@@ -6,7 +6,6 @@ into a failure instead of a skip.
 """
 
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -98,12 +97,7 @@ def test_password_is_redacted_and_read_from_the_environment(monkeypatch):
 def storage(request, tmp_path):
     if request.param == "sqlite":
         return f"sqlite:///{tmp_path / 'study.db'}"
-    url = os.environ.get("SB3_MAXENT_TEST_POSTGRES_URL")
-    if not url:
-        if os.environ.get("SB3_MAXENT_REQUIRE_POSTGRES") == "1":
-            pytest.fail("SB3_MAXENT_TEST_POSTGRES_URL is not set but SB3_MAXENT_REQUIRE_POSTGRES=1")
-        pytest.skip("no PostgreSQL server: set SB3_MAXENT_TEST_POSTGRES_URL (see .ci/postgres.sh)")
-    return url
+    return request.getfixturevalue("postgres_url")
 
 
 def _worker(storage, study_name, log_folder, n_timesteps, *extra):
