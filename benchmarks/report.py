@@ -192,7 +192,13 @@ def aggregate(
     )
     lines = [
         f"Tasks: {', '.join(tasks)}; seeds {', '.join(map(str, seeds))} ({len(seeds)} per task, paired). "
-        f"Score 1 is {suite.reference_label}; 0 the random policy.",
+        f"Score 1 is {suite.reference_label}; 0 the random policy."
+        + (
+            f" **Only {len(seeds)} seed(s) per task so far: the intervals and probabilities are not yet meaningful**"
+            " (the plan is 5 seeds; 3 on LunarLander)."
+            if len(seeds) < 3
+            else ""
+        ),
         "",
         f"| variant | IQM [95% CI] | optimality gap [95% CI] | P(variant > {suite.baseline}) [95% CI] |",
         "|---|---|---|---|",
