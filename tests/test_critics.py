@@ -10,7 +10,7 @@ from stable_baselines3.common.policies import ContinuousCritic
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.utils import polyak_update
 
-from sb3_maxent import SACD, MaxEntSAC
+from sb3_maxent import DSPG, SACD, SQL, MaxEntSAC, SoftDQN
 from sb3_maxent.common.critics import BatchedContinuousCritic, frozen_parameters
 from sb3_maxent.common.off_policy import float32_matmul_precision
 from sb3_maxent.common.optimizers import fused_optimizer_kwargs
@@ -215,3 +215,56 @@ def test_matmul_precision_applies_during_training_only():
         assert th.get_float32_matmul_precision() == previous
     with pytest.raises(ValueError, match="matmul_precision"):
         MaxEntSAC("MlpPolicy", "Pendulum-v1", matmul_precision="bf16")
+
+
+@pytest.mark.parametrize(
+    "model_class, env_id",
+    [
+        (MaxEntSAC, "Pendulum-v1"),
+        (SACD, "CartPole-v1"),
+        (SoftDQN, "CartPole-v1"),
+        (DSPG, "Pendulum-v1"),
+        (SQL, "Pendulum-v1"),
+    ],
+)
+def test_bf16_mixed_precision_trains_and_stays_finite(model_class, env_id):
+    """precision="bf16": the gradient steps run under bfloat16 autocast (where the CPU has AMX or AVX-512 BF16),
+    with float32 weights; training stays finite and the weights move."""
+    from sb3_maxent.common.off_policy import bf16_is_fast
+
+    model = model_class("MlpPolicy", env_id, precision="bf16", learning_starts=50, batch_size=32, seed=0,
+                        buffer_size=500, policy_kwargs=dict(net_arch=[32]))  # fmt: skip
+    seen = []
+    original = model._gradient_step
+
+    def spy(*args, **kwargs):
+        seen.append(th.is_autocast_enabled("cpu") and th.get_autocast_dtype("cpu") == th.bfloat16)
+        return original(*args, **kwargs)
+
+    model._gradient_step = spy
+    before = {key: value.clone() for key, value in model.policy.state_dict().items()}
+    model.learn(150)
+    assert seen and all(seen) == bf16_is_fast(model.device)  # autocast only where it is fast
+    after = model.policy.state_dict()
+    assert all(value.dtype != th.bfloat16 for value in after.values())  # float32 master weights
+    assert all(th.isfinite(value).all() for value in after.values() if value.is_floating_point())
+    assert any(not th.equal(before[key], after[key]) for key in before)
+    losses = [value for key, value in model.logger.name_to_value.items() if key.endswith("loss")]
+    assert losses and all(np.isfinite(loss) for loss in losses)
+    with pytest.raises(ValueError, match="precision"):
+        model_class("MlpPolicy", env_id, precision="fp16")
+
+
+def test_bf16_on_a_cpu_without_it_warns_once_and_keeps_float32(monkeypatch):
+    from sb3_maxent.common import off_policy
+
+    monkeypatch.setattr(off_policy, "bf16_is_fast", lambda device: False)
+    monkeypatch.setattr(off_policy, "_warned_bf16", False)
+    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", precision="bf16", learning_starts=20, batch_size=8,
+                      buffer_size=200, policy_kwargs=dict(net_arch=[8]))  # fmt: skip
+    seen = []
+    original = model._gradient_step
+    model._gradient_step = lambda *a, **k: (seen.append(th.is_autocast_enabled("cpu")), original(*a, **k))[1]
+    with pytest.warns(UserWarning, match="neither AMX nor AVX-512 BF16"):
+        model.learn(30)
+    assert seen and not any(seen)

@@ -127,10 +127,13 @@ def critic_q_values(critic: ContinuousCritic, observations: Any, actions: th.Ten
 
     :param frozen: record no graph to the critics' parameters, only to ``actions`` (for an actor's loss: SB3
         computes the critics' weight gradients there too and then discards them)
+    :return: float32 Q-values, also under bfloat16 autocast, so that the losses are computed in float32
     """
     if isinstance(critic, BatchedContinuousCritic):
-        return critic.q_values(observations, actions, frozen=frozen)
-    if not frozen:
-        return th.cat(critic(observations, actions), dim=1)
-    with frozen_parameters(critic):
-        return th.cat(critic(observations, actions), dim=1)
+        q_values = critic.q_values(observations, actions, frozen=frozen)
+    elif not frozen:
+        q_values = th.cat(critic(observations, actions), dim=1)
+    else:
+        with frozen_parameters(critic):
+            q_values = th.cat(critic(observations, actions), dim=1)
+    return q_values.float()  # the losses in float32 under bf16 autocast (a no-op for float32)

@@ -36,6 +36,39 @@ SelfMaxEntAlgorithm = TypeVar("SelfMaxEntAlgorithm", bound="MaxEntOffPolicyAlgor
 
 #: Rules of ``predict`` for an ensemble outside data collection.
 ENSEMBLE_PREDICT_RULES = ("value", "first")
+#: Accepted ``precision`` values.
+PRECISIONS = ("fp32", "bf16")
+_warned_bf16 = False
+
+
+def bf16_is_fast(device: th.device) -> bool:
+    """Whether bfloat16 products run on dedicated hardware: a CUDA device, or a CPU with AMX or AVX-512 BF16."""
+    if device.type == "cuda":
+        return True
+    cpu = getattr(th, "cpu", None)
+    checks = [getattr(cpu, name, None) for name in ("_is_amx_tile_supported", "_is_avx512_bf16_supported")]
+    return any(check() for check in checks if check is not None)
+
+
+@contextlib.contextmanager
+def mixed_precision(precision: str, device: th.device) -> Iterator[None]:
+    """``torch.autocast`` in bfloat16 for ``precision="bf16"`` where the hardware runs it fast; elsewhere (a CPU
+    without AMX or AVX-512 BF16, where bf16 is slower) it warns once and keeps float32."""
+    global _warned_bf16
+    if precision != "bf16":
+        yield
+        return
+    if not bf16_is_fast(device):
+        if not _warned_bf16:
+            message = "precision='bf16': this CPU has neither AMX nor AVX-512 BF16; training stays in float32"
+            warnings.warn(message, stacklevel=3)
+            _warned_bf16 = True
+        yield
+        return
+    with th.autocast(device_type=device.type, dtype=th.bfloat16):
+        yield
+
+
 #: Accepted ``matmul_precision`` values: None leaves torch's global setting alone.
 MATMUL_PRECISIONS = (None, "highest", "high", "medium")
 
@@ -84,6 +117,8 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
     :param ensemble_predict: how :meth:`predict` acts outside data collection with an ensemble:
         ``"value"`` (the member whose deterministic action the critics value most, per state, acts) or
         ``"first"`` (member 0 acts)
+    :param precision: ``"fp32"`` (default) or ``"bf16"``: the gradient steps' forward and backward passes under
+        ``torch.autocast`` in bfloat16, with float32 weights, optimizer states and losses (docs/guide/performance.md)
     :param matmul_precision: ``None`` (default: leave torch's setting) or a value of
         ``torch.set_float32_matmul_precision`` (``"highest"``, ``"high"``, ``"medium"``) used during the
         gradient steps only. ``"medium"`` lets float32 matrix products run in bfloat16 where the hardware has
@@ -112,6 +147,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         n_policies: int = 1,
         ensemble_predict: str = "value",
         matmul_precision: str | None = None,
+        precision: str = "fp32",
         **kwargs: Any,
     ):
         check_ent_coef(ent_coef)
@@ -124,6 +160,8 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             raise ValueError(
                 f"matmul_precision={matmul_precision!r}: use None (torch's setting) or one of {MATMUL_PRECISIONS[1:]}"
             )
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision={precision!r}: use 'fp32' (the default) or 'bf16' (mixed precision)")
         if int(n_policies) != n_policies or n_policies < 1:
             raise ValueError(f"n_policies must be a positive integer (1: no ensemble), got {n_policies!r}")
         if ensemble_predict not in ENSEMBLE_PREDICT_RULES:
@@ -156,6 +194,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         self.entropy, self.entropic_index, self.order = entropy, entropic_index, order
         self.n_policies, self.ensemble_predict = int(n_policies), ensemble_predict
         self.matmul_precision = matmul_precision
+        self.precision = precision
         self._episode_members: np.ndarray | None = None
         self._collecting = False
 
@@ -412,7 +451,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         """``gradient_steps`` updates: the algorithm's :meth:`_gradient_step`, then alpha, then the targets."""
-        with float32_matmul_precision(self.matmul_precision):
+        with float32_matmul_precision(self.matmul_precision), mixed_precision(self.precision, self.device):
             self._train(gradient_steps, batch_size)
 
     def _train(self, gradient_steps: int, batch_size: int) -> None:

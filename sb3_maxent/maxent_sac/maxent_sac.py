@@ -105,6 +105,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm, SAC):
         (Chen & Peng 2019; see docs/guide/entropies.md, "Ensembles of policies")
     :param ensemble_predict: ``predict`` rule of an ensemble: ``"value"`` (the critics choose the member per
         state) or ``"first"`` (member 0)
+    :param precision: ``"fp32"`` (default) or ``"bf16"`` mixed precision for the gradient steps
     :param matmul_precision: ``None`` (torch's setting) or ``"highest"``/``"high"``/``"medium"`` for the
         gradient steps; ``"medium"`` runs float32 matrix products in bfloat16 where the hardware has it (faster,
         less precise, opt-in: docs/guide/performance.md)
@@ -160,6 +161,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm, SAC):
         n_policies: int = 1,
         ensemble_predict: str = "value",
         matmul_precision: str | None = None,
+        precision: str = "fp32",
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -193,6 +195,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm, SAC):
             n_policies=n_policies,
             ensemble_predict=ensemble_predict,
             matmul_precision=matmul_precision,
+            precision=precision,
             policy_kwargs=policy_kwargs,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,

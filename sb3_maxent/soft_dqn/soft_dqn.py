@@ -53,6 +53,7 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
     :param ent_coef: temperature alpha > 0: a float or an annealing string such as ``"exp_1_0.01"``
     :param target_update_interval: update the target network every this many environment steps (DQN's convention)
     :param max_grad_norm: the maximum value for gradient clipping
+    :param precision: ``"fp32"`` (default) or ``"bf16"`` mixed precision for the gradient steps
     :param stats_window_size: window size for the rollout logging, in episodes
     :param tensorboard_log: the log location for TensorBoard (if None, no logging)
     :param policy_kwargs: additional arguments for the policy on creation
@@ -95,6 +96,7 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
         ent_coef: float | str = 0.1,
         target_update_interval: int = 10000,
         max_grad_norm: float = 10,
+        precision: str = "fp32",
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -122,6 +124,7 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
             target_update_interval=target_update_interval,
             policy_kwargs=policy_kwargs,
             stats_window_size=stats_window_size,
+            precision=precision,
             tensorboard_log=tensorboard_log,
             verbose=verbose,
             device=device,
