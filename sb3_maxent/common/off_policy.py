@@ -461,6 +461,7 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         self._update_learning_rate(self._optimizers())
         progress_remaining = self._current_progress_remaining
         logs: dict[str, list[float]] = defaultdict(list)
+        q_stats: list[th.Tensor] = []
         for _ in range(gradient_steps):
             replay_data = self._sample_replay(batch_size)
             # n-step buffers give gamma**k per sample (k < n at episode ends)
@@ -471,9 +472,8 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             entropy, losses = self._gradient_step(replay_data, ent_coef, discounts)
             for key, value in losses.items():
                 logs[key].append(value)
-            if self._q_stats is not None:
-                logs["q_mean"].append(self._q_stats[0].item())
-                logs["target_q_mean"].append(self._q_stats[1].item())
+            if self._q_stats is not None:  # kept as tensors: read once per train() call, not once per step
+                q_stats.append(th.stack(self._q_stats))
             logs["ent_coef"].append(ent_coef.item())
             if entropy is not None:  # None: the policy has no entropy estimate (SQL), alpha is not learned
                 logs["entropy"].append(entropy.mean().item())
@@ -483,6 +483,9 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             self._n_updates += 1
             self._update_target_networks()
 
+        if q_stats:
+            q_mean, target_q_mean = th.stack(q_stats).mean(dim=0).tolist()
+            logs["q_mean"], logs["target_q_mean"] = [q_mean], [target_q_mean]
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         for key, values in logs.items():
             self.logger.record(f"train/{key}", float(np.mean(values)))
