@@ -1,6 +1,6 @@
-"""Training throughput of MaxEntSAC against SB3's SAC at identical hyperparameters, and the learning check.
+"""Training throughput of MaxEntSAC against SB3's SAC at identical hyperparameters, the profile, and learning.
 
-Two modes, both running every variant in one process:
+Three modes, each running every variant in one process:
 
 ``throughput``: for each env and each repeat, every variant in turn (alternating, so that a noisy neighbour
 slows them all alike) collects ``--warmup`` random steps, then runs ``--steps`` steps of SB3's loop (one
@@ -9,16 +9,24 @@ alone are timed. Prints env-steps/s and gradient-steps/s per run, their medians,
 computed from the process's CPU time (``time.process_time``: with one torch thread, what the run itself
 used, which other jobs on a shared machine do not inflate) and, in the last column, from wall-clock time::
 
-    python -m benchmarks.speed throughput --envs HalfCheetahBulletEnv-v0 Pendulum-v1 --repeats 3
+    python -m benchmarks.speed throughput --envs HalfCheetahBulletEnv-v0 Pendulum-v1 --repeats 5
+
+``profile``: the PyTorch profiler over ``--updates`` gradient steps of each variant on a filled buffer; prints
+the share of the CPU time spent in matrix products (``mm``, ``addmm``, ``bmm``, ``baddbmm``, ``matmul``, their
+oneDNN forms) and the largest other operations::
+
+    python -m benchmarks.speed profile --envs HalfCheetahBulletEnv-v0 --variants sb3_sac maxent_sac maxent_sac_bf16
 
 ``learning``: SB3 SAC and the MaxEntSAC variants trained at the same seeds, final deterministic return::
 
     python -m benchmarks.speed learning --envs Pendulum-v1 --steps 20000 --seeds 0 1 2
 
 Variants: ``sb3_sac`` (SB3's SAC), ``maxent_sac`` (the defaults: batched critics, fused Adam, frozen critics in
-the actor loss, foreach target update, direct collection sampling), ``maxent_sac_plain`` (SB3's critic and
-for-loop Adam: what the other levers give alone), ``maxent_sac_bf16`` (the defaults plus the opt-in
-``matmul_precision="medium"``). Optionally ``sbx_sac`` when ``sbx`` is installed (``--sbx``).
+the actor loss, foreach target update, direct collection sampling, no host syncs or distribution checks in the
+update loop), ``maxent_sac_plain`` (SB3's critic and for-loop Adam: what the other levers give alone),
+``maxent_sac_bf16`` (the defaults plus ``precision="bf16"``: autocast mixed precision), ``maxent_sac_medium``
+(the defaults plus ``matmul_precision="medium"``: bf16 float32 products only). Optionally ``sbx_sac`` when ``sbx``
+is installed (``--sbx``).
 """
 
 from __future__ import annotations
@@ -79,7 +87,8 @@ VARIANTS = {
     "maxent_sac_plain": Variant(
         "maxent_sac_plain", _maxent(policy_kwargs=dict(batched_critics=False, fused_optimizer=False))
     ),
-    "maxent_sac_bf16": Variant("maxent_sac_bf16", _maxent(matmul_precision="medium")),
+    "maxent_sac_bf16": Variant("maxent_sac_bf16", _maxent(precision="bf16")),
+    "maxent_sac_medium": Variant("maxent_sac_medium", _maxent(matmul_precision="medium")),
     "sbx_sac": Variant("sbx_sac", _sbx),
 }
 
@@ -135,6 +144,36 @@ def throughput(args: argparse.Namespace) -> None:
         print()
 
 
+#: operator names (as the CPU profiler reports them) counted as matrix products
+PRODUCTS = ("aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm", "mkldnn", "onednn")
+
+
+def profile(args: argparse.Namespace) -> None:
+    """The share of matrix products in ``--updates`` gradient steps, per variant (self CPU time of each op)."""
+    from torch.profiler import ProfilerActivity
+    from torch.profiler import profile as torch_profile
+
+    for env_id in args.envs:
+        register_env_package(env_id)
+        print(f"\n{env_id}: {args.updates} gradient steps after {args.warmup} random ones, one torch thread")
+        print("| variant | products' share of CPU time | products per update | top other operations (share) |")
+        print("|---|---|---|---|")
+        for name in args.variants:
+            model = VARIANTS[name].make(env_id, 0, learning_starts=args.warmup, **HYPERPARAMS.get(env_id, {}))
+            model.learn(args.warmup + 1)
+            model.train(gradient_steps=3, batch_size=model.batch_size)
+            with torch_profile(activities=[ProfilerActivity.CPU]) as prof:
+                model.train(gradient_steps=args.updates, batch_size=model.batch_size)
+            events = [e for e in prof.key_averages() if e.self_cpu_time_total > 0]
+            total = sum(e.self_cpu_time_total for e in events)
+            products = [e for e in events if any(e.key.startswith(p) or p in e.key for p in PRODUCTS)]
+            share = sum(e.self_cpu_time_total for e in products) / total
+            count = sum(e.count for e in products) / args.updates
+            others = sorted((e for e in events if e not in products), key=lambda e: -e.self_cpu_time_total)[:5]
+            top = ", ".join(f"{e.key} {e.self_cpu_time_total / total:.0%}" for e in others)
+            print(f"| {name} | {share:.0%} | {count:.0f} | {top} |", flush=True)
+
+
 def learning(args: argparse.Namespace) -> None:
     results: list[RunResult] = []
     names = [name for name in args.variants if name != "sbx_sac" or args.sbx]
@@ -162,7 +201,7 @@ def learning(args: argparse.Namespace) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("mode", choices=["throughput", "learning"])
+    parser.add_argument("mode", choices=["throughput", "profile", "learning"])
     parser.add_argument("--envs", nargs="+", default=["HalfCheetahBulletEnv-v0", "Pendulum-v1"])
     parser.add_argument(
         "--variants",
@@ -183,7 +222,7 @@ def main(argv: list[str] | None = None) -> None:
     th.set_num_threads(args.threads)
     if args.sbx and "sbx_sac" not in args.variants:
         args.variants.append("sbx_sac")
-    throughput(args) if args.mode == "throughput" else learning(args)
+    {"throughput": throughput, "profile": profile, "learning": learning}[args.mode](args)
 
 
 if __name__ == "__main__":

@@ -12,8 +12,8 @@ from stable_baselines3.common.utils import polyak_update
 
 from sb3_maxent import DSPG, SACD, SQL, MaxEntSAC, SoftDQN
 from sb3_maxent.common.critics import BatchedContinuousCritic, frozen_parameters
-from sb3_maxent.common.off_policy import float32_matmul_precision
 from sb3_maxent.common.optimizers import fused_optimizer_kwargs
+from sb3_maxent.common.precision import float32_matmul_precision
 from sb3_maxent.common.target_updates import polyak_update_foreach
 
 OBS_SPACE = spaces.Box(-1.0, 1.0, (5,))
@@ -230,7 +230,7 @@ def test_matmul_precision_applies_during_training_only():
 def test_bf16_mixed_precision_trains_and_stays_finite(model_class, env_id):
     """precision="bf16": the gradient steps run under bfloat16 autocast (where the CPU has AMX or AVX-512 BF16),
     with float32 weights; training stays finite and the weights move."""
-    from sb3_maxent.common.off_policy import bf16_is_fast
+    from sb3_maxent.common.precision import bf16_is_fast
 
     model = model_class("MlpPolicy", env_id, precision="bf16", learning_starts=50, batch_size=32, seed=0,
                         buffer_size=500, policy_kwargs=dict(net_arch=[32]))  # fmt: skip
@@ -256,10 +256,10 @@ def test_bf16_mixed_precision_trains_and_stays_finite(model_class, env_id):
 
 
 def test_bf16_on_a_cpu_without_it_warns_once_and_keeps_float32(monkeypatch):
-    from sb3_maxent.common import off_policy
+    from sb3_maxent.common import precision
 
-    monkeypatch.setattr(off_policy, "bf16_is_fast", lambda device: False)
-    monkeypatch.setattr(off_policy, "_warned_bf16", False)
+    monkeypatch.setattr(precision, "bf16_is_fast", lambda device: False)
+    monkeypatch.setattr(precision, "_warned_bf16", False)
     model = MaxEntSAC("MlpPolicy", "Pendulum-v1", precision="bf16", learning_starts=20, batch_size=8,
                       buffer_size=200, policy_kwargs=dict(net_arch=[8]))  # fmt: skip
     seen = []

@@ -182,7 +182,7 @@ def test_tsallis_of_a_17_dimensional_gaussian_is_summed_over_dimensions():
     log_density = -0.5 * (x / log_std.exp()) ** 2 - log_std - 0.5 * math.log(2 * math.pi)
     estimate = tsallis_sampled(log_density, q)
     assert estimate.item() == pytest.approx(dim * per_dim_value, rel=0.02)
-    assert tsallis_clamped_fraction(log_density.detach(), q) == 0.0  # no term at a bound
+    assert float(tsallis_clamped_fraction(log_density.detach(), q)) == 0.0  # no term at a bound
     estimate.sum().backward()
     # d S / d log sigma_d = sigma d/dsigma (1 - 1 / (2 sqrt(pi) sigma)) = 1 / (2 sqrt(pi) sigma) = 5.642 per dim
     assert th.isfinite(log_std.grad).all()
@@ -192,10 +192,10 @@ def test_tsallis_of_a_17_dimensional_gaussian_is_summed_over_dimensions():
 def test_tsallis_bounds_are_the_authors_and_are_counted():
     # log-densities: inside, below the floor log(1e-6), above the q = 2 cap 8 log 10 = 18.42
     log_density = th.tensor([[[0.0, -20.0, 25.0, 18.0]]])
-    assert tsallis_clamped_fraction(log_density, 2.0) == pytest.approx(0.5)
+    assert float(tsallis_clamped_fraction(log_density, 2.0)) == pytest.approx(0.5)
     terms = [math.expm1(0.0), math.expm1(math.log(1e-6)), math.expm1(8 * math.log(10)), math.expm1(18.0)]
     assert tsallis_sampled(log_density, 2.0).item() == pytest.approx(-sum(terms), rel=1e-5)
-    assert tsallis_clamped_fraction(log_density, 1.5) == pytest.approx(0.25)  # only the floor below q = 2
+    assert float(tsallis_clamped_fraction(log_density, 1.5)) == pytest.approx(0.25)  # only the floor below q = 2
 
 
 def test_squashed_log_prob_per_dimension_sums_to_sb3s():

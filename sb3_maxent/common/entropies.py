@@ -115,11 +115,13 @@ def tsallis_sampled(log_probs: th.Tensor, q: float) -> th.Tensor:
     return -(th.expm1(exponent) / (q - 1.0)).sum(dim=-1).mean(dim=0)
 
 
-def tsallis_clamped_fraction(log_probs: th.Tensor, q: float) -> float:
-    """The fraction of per-dimension terms of :func:`tsallis_sampled` that met a bound (they carry no gradient)."""
+def tsallis_clamped_fraction(log_probs: th.Tensor, q: float) -> th.Tensor:
+    """The fraction of per-dimension terms of :func:`tsallis_sampled` that met a bound (they carry no gradient).
+
+    A 0-dim tensor on ``log_probs``' device, so that logging it per gradient step costs no host sync."""
     if abs(q - 1.0) < LIMIT_TOLERANCE or log_probs.numel() == 0:
-        return 0.0
-    return float((_tsallis_bounded_log_density(log_probs, q) != log_probs).float().mean())
+        return log_probs.new_zeros(())
+    return (_tsallis_bounded_log_density(log_probs, q) != log_probs).float().mean()
 
 
 def renyi_sampled(log_probs: th.Tensor, order: float) -> th.Tensor:

@@ -1,93 +1,73 @@
-"""Base class of the package's off-policy algorithms: SB3's loop plus the shared temperature."""
+"""Base class of the package's off-policy algorithms: SB3's loop plus the shared temperature.
+
+The training template alone: the temperature, the target networks and the loop over gradient steps. The
+ensemble side lives in :mod:`sb3_maxent.common.ensembles`, loading in :mod:`sb3_maxent.common.model_loading`,
+the precision options in :mod:`sb3_maxent.common.precision`.
+"""
 
 from __future__ import annotations
 
 import contextlib
-import copy
-import io
-import pathlib
 import warnings
 from collections import defaultdict
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import maybe_make_env
-from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer, ReplayBuffer
+from stable_baselines3.common.buffers import NStepReplayBuffer
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
-from stable_baselines3.common.save_util import recursive_getattr
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, ReplayBufferSamples
-from stable_baselines3.common.utils import get_device, get_parameters_by_name
-from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
+from stable_baselines3.common.type_aliases import MaybeCallback, ReplayBufferSamples
+from stable_baselines3.common.utils import get_parameters_by_name
 
 from sb3_maxent.common.buffers import PrioritizedReplayBufferSamples, ProgressAwareReplayBuffer
+from sb3_maxent.common.ensembles import PolicyEnsembleMixin, check_ensemble
 from sb3_maxent.common.entropies import EntropyMeasure, make_entropy_measure
 from sb3_maxent.common.losses import critic_loss
-from sb3_maxent.common.optimizers import policy_optimizer_kwargs
+from sb3_maxent.common.model_loading import SafeLoadingMixin
+from sb3_maxent.common.precision import check_precision, float32_matmul_precision, mixed_precision
 from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
-from sb3_maxent.common.serialization import ModelArchive, ModelLoadError, check_finite_tensors, load_pickle
 from sb3_maxent.common.target_updates import polyak_update_foreach
 from sb3_maxent.common.temperature import Temperature, check_ent_coef
 
 SelfMaxEntAlgorithm = TypeVar("SelfMaxEntAlgorithm", bound="MaxEntOffPolicyAlgorithm")
 
-#: Rules of ``predict`` for an ensemble outside data collection.
-ENSEMBLE_PREDICT_RULES = ("value", "first")
-#: Accepted ``precision`` values.
-PRECISIONS = ("fp32", "bf16")
-_warned_bf16 = False
 
+def log_means(logs: dict[str, Sequence[th.Tensor | float]]) -> dict[str, float]:
+    """The mean of each key's per-gradient-step values, read from the device in one transfer.
 
-def bf16_is_fast(device: th.device) -> bool:
-    """Whether bfloat16 products run on dedicated hardware: a CUDA device, or a CPU with AMX or AVX-512 BF16."""
-    if device.type == "cuda":
-        return True
-    cpu = getattr(th, "cpu", None)
-    checks = [getattr(cpu, name, None) for name in ("_is_amx_tile_supported", "_is_avx512_bf16_supported")]
-    return any(check() for check in checks if check is not None)
-
-
-@contextlib.contextmanager
-def mixed_precision(precision: str, device: th.device) -> Iterator[None]:
-    """``torch.autocast`` in bfloat16 for ``precision="bf16"`` where the hardware runs it fast; elsewhere (a CPU
-    without AMX or AVX-512 BF16, where bf16 is slower) it warns once and keeps float32."""
-    global _warned_bf16
-    if precision != "bf16":
-        yield
-        return
-    if not bf16_is_fast(device):
-        if not _warned_bf16:
-            message = "precision='bf16': this CPU has neither AMX nor AVX-512 BF16; training stays in float32"
-            warnings.warn(message, stacklevel=3)
-            _warned_bf16 = True
-        yield
-        return
-    with th.autocast(device_type=device.type, dtype=th.bfloat16):
-        yield
-
-
-#: Accepted ``matmul_precision`` values: None leaves torch's global setting alone.
-MATMUL_PRECISIONS = (None, "highest", "high", "medium")
+    The values of a key are tensors with one element (losses, alpha, entropies, left on the device by the
+    gradient steps) or floats. A ``train()`` call thereby syncs with the device once, not once per value and step.
+    """
+    on_device = [key for key, values in logs.items() if values and all(isinstance(v, th.Tensor) for v in values)]
+    floats = [key for key, values in logs.items() if values and key not in on_device]
+    means = {key: float(np.mean([float(v) for v in logs[key]])) for key in floats}
+    if on_device:
+        stacked = th.stack([th.stack([v.detach().reshape(()).float() for v in logs[key]]).mean() for key in on_device])
+        means.update(zip(on_device, stacked.tolist(), strict=True))
+    return means
 
 
 @contextlib.contextmanager
-def float32_matmul_precision(precision: str | None) -> Iterator[None]:
-    """``torch.set_float32_matmul_precision(precision)`` within the block, the previous setting after it."""
-    if precision is None:
-        yield
-        return
-    previous = th.get_float32_matmul_precision()
-    th.set_float32_matmul_precision(precision)
+def distribution_validation(enabled: bool) -> Iterator[None]:
+    """``torch.distributions``' argument checks on or off within the block (their previous default after it).
+
+    The checks read a boolean back from the device for every distribution built and every ``log_prob`` taken:
+    six host syncs per SAC gradient step. :meth:`MaxEntOffPolicyAlgorithm.train` turns them off, as PyTorch's
+    LeanRL does; data collection and ``predict`` keep them, so a policy whose weights went NaN during an update
+    still raises SB3's ``ValueError`` at the next action it takes.
+    """
+    previous = th.distributions.Distribution._validate_args
+    th.distributions.Distribution.set_default_validate_args(enabled)
     try:
         yield
     finally:
-        th.set_float32_matmul_precision(previous)
+        th.distributions.Distribution.set_default_validate_args(previous)
 
 
-class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
+class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyAlgorithm):
     """SB3's ``OffPolicyAlgorithm`` with the maximum-entropy pieces every algorithm here shares.
 
     A subclass passes ``ent_coef`` and ``target_entropy`` and implements :meth:`_default_target_entropy`,
@@ -156,16 +136,8 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
                 f"{type(self).__name__} does not learn its temperature (ent_coef={ent_coef!r}): "
                 f"{self.FIXED_TEMPERATURE_REASON}"
             )
-        if matmul_precision not in MATMUL_PRECISIONS:
-            raise ValueError(
-                f"matmul_precision={matmul_precision!r}: use None (torch's setting) or one of {MATMUL_PRECISIONS[1:]}"
-            )
-        if precision not in PRECISIONS:
-            raise ValueError(f"precision={precision!r}: use 'fp32' (the default) or 'bf16' (mixed precision)")
-        if int(n_policies) != n_policies or n_policies < 1:
-            raise ValueError(f"n_policies must be a positive integer (1: no ensemble), got {n_policies!r}")
-        if ensemble_predict not in ENSEMBLE_PREDICT_RULES:
-            raise ValueError(f"ensemble_predict={ensemble_predict!r}: use one of {ENSEMBLE_PREDICT_RULES}")
+        check_precision(precision, matmul_precision)
+        check_ensemble(n_policies, ensemble_predict)
         make_entropy_measure(entropy, entropic_index, order)  # fails early on a bad measure
         if not (isinstance(target_entropy, str) and target_entropy == "auto"):
             parse_annealed(target_entropy, "target_entropy")
@@ -237,128 +209,6 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         self.critic = self.policy.critic
         self.critic_target = self.policy.critic_target
 
-    # -- ensembles of policies (Chen & Peng 2019, arXiv 1902.05551, after bootstrapped DQN) ----------
-    def _setup_ensemble(self) -> None:
-        """With ``n_policies = K > 1``: K actors, one replay buffer, shared critics and temperature.
-
-        Member 0 is the policy's ``actor``; members 1..K-1 live in ``policy.extra_actors`` (so the policy's
-        state dict and ``save`` hold them all), each with its own optimizer. Every gradient step updates
-        every member on the same batch against the shared critics, whose soft target averages the
-        members' soft values (the uniform mixture of the members, which is what collects the data). Each
-        episode of each env is played by one member drawn uniformly with a generator seeded by ``seed``.
-        """
-        self.actors = [self.actor] if hasattr(self, "actor") else []  # SoftDQN has no actor
-        if self.n_policies == 1:
-            return
-        if getattr(self, "exploration", None) is not None:
-            raise ValueError(f"exploration={self.exploration!r} does not combine with n_policies > 1 (yet)")
-        extra = []
-        for _ in range(self.n_policies - 1):
-            actor = self.policy.make_actor()
-            actor.optimizer = self.policy.optimizer_class(  # type: ignore[call-arg]
-                actor.parameters(), lr=self.lr_schedule(1), **policy_optimizer_kwargs(self.policy)
-            )
-            extra.append(actor)
-        self.policy.extra_actors = th.nn.ModuleList(extra)
-        self.actors = [self.actor, *extra]
-        # load() restores the generator saved with the model before it calls _setup_model
-        self._ensemble_rng = getattr(self, "_ensemble_rng", None) or np.random.default_rng(self.seed)
-
-    def _draw_members(self, env_indices: np.ndarray) -> None:
-        """Draw the member that plays the next episode of each env in ``env_indices``."""
-        if self._episode_members is None or len(self._episode_members) != self.n_envs:
-            self._episode_members = self._ensemble_rng.integers(self.n_policies, size=self.n_envs)
-        else:
-            self._episode_members[env_indices] = self._ensemble_rng.integers(self.n_policies, size=len(env_indices))
-
-    def _setup_learn(
-        self,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        reset_num_timesteps: bool = True,
-        tb_log_name: str = "run",
-        progress_bar: bool = False,
-    ) -> Any:
-        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
-        if self.n_policies > 1 and (reset_num_timesteps or self._episode_members is None):
-            self._draw_members(np.arange(self.n_envs))  # the env was reset: new episodes
-        return result
-
-    def _store_transition(
-        self,
-        replay_buffer: Any,
-        buffer_action: np.ndarray,
-        new_obs: Any,
-        reward: np.ndarray,
-        dones: np.ndarray,
-        infos: list[dict[str, Any]],
-    ) -> None:
-        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
-        if self.n_policies > 1 and dones.any():
-            self._draw_members(np.flatnonzero(dones))
-
-    def _sample_action(
-        self, learning_starts: int, action_noise: Any = None, n_envs: int = 1
-    ) -> tuple[np.ndarray, np.ndarray]:
-        self._collecting = True  # predict() acts with each env's member of the episode
-        try:
-            return super()._sample_action(learning_starts, action_noise, n_envs)
-        finally:
-            self._collecting = False
-
-    def _ensemble_score(self, observations: PyTorchObs, actions: th.Tensor) -> th.Tensor:
-        """Value of ``actions`` (in the policy's action format) under the critics, shape (B,): min over critics."""
-        raise NotImplementedError
-
-    def _best_members(self, observation: Any) -> np.ndarray:
-        """Per state, the member whose deterministic action has the highest :meth:`_ensemble_score`."""
-        self.policy.set_training_mode(False)
-        for actor in self.actors[1:]:  # the policy's set_training_mode reaches member 0 only
-            actor.set_training_mode(False)
-        obs_tensor, _ = self.policy.obs_to_tensor(observation)
-        with th.no_grad():
-            scores = th.stack([self._ensemble_score(obs_tensor, actor(obs_tensor, True)) for actor in self.actors])
-        return scores.argmax(dim=0).cpu().numpy()
-
-    def _members_predict(self, observation: Any, members: np.ndarray, deterministic: bool, **kwargs: Any) -> Any:
-        """SB3's ``predict`` with member ``members[i]`` acting on row i (each distinct member runs once)."""
-        per_member = {}
-        try:
-            for k in np.unique(members):
-                self.policy.actor = self.actors[k]
-                per_member[k] = super().predict(observation, deterministic=deterministic, **kwargs)
-        finally:
-            self.policy.actor = self.actors[0]
-        first = per_member[members[0]]
-        if len(per_member) == 1:
-            return first
-        actions = np.stack([per_member[k][0][i] for i, k in enumerate(members)])
-        return actions, first[1]
-
-    def predict(
-        self,
-        observation: Any,
-        state: tuple[np.ndarray, ...] | None = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = False,
-    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
-        """SB3's ``predict``; with an ensemble, the acting member follows ``ensemble_predict``.
-
-        During data collection each env's member of the episode acts. Otherwise ``"first"`` lets member
-        0 act and ``"value"`` the member whose deterministic action the (shared) critics value most at that
-        state, which then acts deterministically or samples as asked (EAC's value-based selection).
-        """
-        kwargs = dict(state=state, episode_start=episode_start)
-        if self.n_policies == 1 or (not self._collecting and self.ensemble_predict == "first"):
-            return super().predict(observation, deterministic=deterministic, **kwargs)
-        if self._collecting:
-            if self._episode_members is None:
-                self._draw_members(np.arange(self.n_envs))
-            members = self._episode_members
-        else:
-            members = self._best_members(observation)
-        return self._members_predict(observation, members, deterministic, **kwargs)
-
     def _setup_temperature(self) -> None:
         target = self._default_target_entropy() if self.target_entropy == "auto" else self.target_entropy
         self.temperature = Temperature(
@@ -393,18 +243,6 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
         loss.backward()
         self.critic.optimizer.step()
         return loss
-
-    def _actors_step(self, losses: list[th.Tensor]) -> float:
-        """One optimizer step of every actor (the ensemble's members, or the one actor) on its own loss: the
-        losses are summed for one backward pass, each reaching only its own member's parameters. Returns their mean.
-        """
-        for actor in self.actors:
-            actor.optimizer.zero_grad()
-        total = th.stack(losses)
-        total.sum().backward()
-        for actor in self.actors:
-            actor.optimizer.step()
-        return total.mean().item()
 
     def _optimizers(self) -> list[th.optim.Optimizer]:
         """Optimizers whose learning rate follows ``learning_rate`` (the temperature's included, as in SB3)."""
@@ -451,7 +289,11 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         """``gradient_steps`` updates: the algorithm's :meth:`_gradient_step`, then alpha, then the targets."""
-        with float32_matmul_precision(self.matmul_precision), mixed_precision(self.precision, self.device):
+        with (
+            float32_matmul_precision(self.matmul_precision),
+            mixed_precision(self.precision, self.device),
+            distribution_validation(False),
+        ):
             self._train(gradient_steps, batch_size)
 
     def _train(self, gradient_steps: int, batch_size: int) -> None:
@@ -460,8 +302,9 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             actor.set_training_mode(True)
         self._update_learning_rate(self._optimizers())
         progress_remaining = self._current_progress_remaining
-        logs: dict[str, list[float]] = defaultdict(list)
-        q_stats: list[th.Tensor] = []
+        # Per-step values stay tensors on the device; they are averaged and read once per train() call
+        # (log_means), so the loop has no host sync (issue 21): only prioritized replay reads its TD errors.
+        logs: dict[str, list[th.Tensor]] = defaultdict(list)
         for _ in range(gradient_steps):
             replay_data = self._sample_replay(batch_size)
             # n-step buffers give gamma**k per sample (k < n at episode ends)
@@ -472,23 +315,21 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             entropy, losses = self._gradient_step(replay_data, ent_coef, discounts)
             for key, value in losses.items():
                 logs[key].append(value)
-            if self._q_stats is not None:  # kept as tensors: read once per train() call, not once per step
-                q_stats.append(th.stack(self._q_stats))
-            logs["ent_coef"].append(ent_coef.item())
+            if self._q_stats is not None:
+                logs["q_mean"].append(self._q_stats[0])
+                logs["target_q_mean"].append(self._q_stats[1])
+            logs["ent_coef"].append(ent_coef)
             if entropy is not None:  # None: the policy has no entropy estimate (SQL), alpha is not learned
-                logs["entropy"].append(entropy.mean().item())
+                logs["entropy"].append(entropy.mean())
                 loss_ent_coef = self.temperature.update(entropy, progress_remaining)
                 if loss_ent_coef is not None:
                     logs["ent_coef_loss"].append(loss_ent_coef)
             self._n_updates += 1
             self._update_target_networks()
 
-        if q_stats:
-            q_mean, target_q_mean = th.stack(q_stats).mean(dim=0).tolist()
-            logs["q_mean"], logs["target_q_mean"] = [q_mean], [target_q_mean]
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        for key, values in logs.items():
-            self.logger.record(f"train/{key}", float(np.mean(values)))
+        for key, value in log_means(logs).items():
+            self.logger.record(f"train/{key}", value)
         if self.LEARNABLE_TEMPERATURE:  # no target is logged where alpha is never learned
             self.logger.record("train/target_entropy", self.temperature.target_entropy(progress_remaining))
 
@@ -525,235 +366,6 @@ class MaxEntOffPolicyAlgorithm(OffPolicyAlgorithm):
             "_batch_norm_stats",
             "_batch_norm_stats_target",
         ]
-
-    # -- safe loading (docs/guide/security.md) ----------------------------------------------------
-    @classmethod
-    def load(  # type: ignore[override]
-        cls: type[SelfMaxEntAlgorithm],
-        path: str | pathlib.Path | io.BufferedIOBase,
-        env: GymEnv | None = None,
-        device: th.device | str = "auto",
-        custom_objects: dict[str, Any] | None = None,
-        print_system_info: bool = False,
-        force_reset: bool = True,
-        trusted: bool = False,
-        **kwargs: Any,
-    ) -> SelfMaxEntAlgorithm:
-        """SB3's ``load``, without running code from the file: pickled parts go through an allow-list.
-
-        The zip is read once and checked before the model is built: members present, CRCs right, tensors
-        readable and finite, every pickled entry of ``data`` a known data type. Any failure raises
-        :class:`~sb3_maxent.common.serialization.ModelLoadError` naming the file and the part.
-
-        The other parameters are SB3's.
-
-        :param trusted: unpickle with cloudpickle as SB3 does (only for files you made yourself: it can
-            run code from the file)
-        :param custom_objects: as in SB3: entries of ``data`` to replace instead of decoding them
-        """
-        archive = ModelArchive(path, device=get_device(device), trusted=trusted, custom_objects=custom_objects)
-        if isinstance(kwargs.get("policy_kwargs"), dict):
-            kwargs["policy_kwargs"] = cls._with_added_policy_kwargs(kwargs["policy_kwargs"], archive)
-        try:
-            model = super().load(
-                io.BytesIO(archive.raw),
-                env=env,
-                device=device,
-                custom_objects=archive.sb3_custom_objects(),
-                print_system_info=print_system_info,
-                force_reset=force_reset,
-                **kwargs,
-            )
-        except ModelLoadError as error:
-            raise ModelLoadError(path, error.part, error.reason) from error
-        except (KeyError, ValueError, RuntimeError, TypeError, AttributeError, AssertionError) as error:
-            if isinstance(error.__context__, ModelLoadError):  # SB3's legacy-DQN patch failed on our error
-                context = error.__context__
-                raise ModelLoadError(path, context.part, context.reason) from error
-            raise ModelLoadError(path, "model", f"{type(error).__name__}: {error}") from error
-        model._check_variables(path)
-        return model
-
-    #: keys the algorithm writes into its own copy of ``policy_kwargs`` (SB3's OffPolicyAlgorithm adds ``use_sde``)
-    ADDED_POLICY_KWARGS: ClassVar[tuple[str, ...]] = ("use_sde",)
-
-    @classmethod
-    def _with_added_policy_kwargs(cls, given: dict[str, Any], archive: ModelArchive) -> dict[str, Any]:
-        """The caller's ``policy_kwargs`` plus the keys the algorithm added itself when it was saved, so that SB3's
-        ``load`` does not report them as a difference (SB3 writes them into the caller's own dict; the package
-        copies it first, so the caller's dict never has them)."""
-        stored = archive.entries.get("policy_kwargs", archive.data.get("policy_kwargs"))
-        if not isinstance(stored, dict):
-            return given
-        merged = dict(given)
-        for key in cls.ADDED_POLICY_KWARGS:
-            if key in stored and key not in merged:
-                merged[key] = stored[key]
-        return merged
-
-    def _expected_variable_shapes(self) -> dict[str, tuple[int, ...]]:
-        """Shapes of the plain tensors saved beside the state dicts (SB3 assigns them without a check)."""
-        return {"temperature.log_ent_coef": (1,)} if self.temperature.learned else {}
-
-    def _check_variables(self, path: Any) -> None:
-        for name, shape in self._expected_variable_shapes().items():
-            value = recursive_getattr(self, name)
-            if tuple(value.shape) != shape:
-                raise ModelLoadError(
-                    path, "pytorch_variables.pth", f"{name} has shape {tuple(value.shape)}, not {shape}."
-                )
-
-    def set_parameters(
-        self,
-        load_path_or_dict: str | pathlib.Path | io.BufferedIOBase | dict[str, Any],
-        exact_match: bool = True,
-        device: th.device | str = "auto",
-    ) -> None:
-        """SB3's ``set_parameters``, all or nothing: on any failure the model keeps its previous parameters.
-
-        Raises :class:`~sb3_maxent.common.serialization.ModelLoadError` for damaged files, missing
-        objects, tensors of the wrong shape and NaN or inf values.
-        """
-        if isinstance(load_path_or_dict, dict):
-            where: Any = "<parameters dict>"
-            params = load_path_or_dict
-            check_finite_tensors(params, where, "parameters")
-        else:
-            where = load_path_or_dict
-            params = ModelArchive(load_path_or_dict, device=get_device(device), decode_data=False).params
-        params = self._renamed_parameters(params)
-        backup = copy.deepcopy(self.get_parameters())
-        try:
-            super().set_parameters(params, exact_match=exact_match, device=device)
-            self._check_optimizer_states(where)
-        except Exception as error:
-            for name, state in backup.items():
-                recursive_getattr(self, name).load_state_dict(state)
-            if isinstance(error, ModelLoadError):
-                raise
-            if isinstance(error, (KeyError, ValueError, RuntimeError, TypeError, IndexError)):
-                raise ModelLoadError(where, "parameters", f"{type(error).__name__}: {error}") from error
-            raise
-
-    #: names an earlier file may use for a part this class saves under another name (new name -> old name)
-    LEGACY_PARAMETER_NAMES: ClassVar[dict[str, str]] = {}
-
-    def _renamed_parameters(self, params: dict[str, Any]) -> dict[str, Any]:
-        """``params`` with parts saved under an old name (:attr:`LEGACY_PARAMETER_NAMES`) under the current one."""
-        expected = set(self._get_torch_save_params()[0])
-        renamed = dict(params)
-        for new, old in self.LEGACY_PARAMETER_NAMES.items():
-            if new in expected and new not in renamed and old in renamed:
-                renamed[new] = renamed.pop(old)
-        return renamed
-
-    def _check_optimizer_states(self, where: Any) -> None:
-        """Adam's moments must match their parameters (``load_state_dict`` of an optimizer does not check)."""
-        for name in self._get_torch_save_params()[0]:
-            optimizer = recursive_getattr(self, name)
-            if not isinstance(optimizer, th.optim.Optimizer):
-                continue
-            for group in optimizer.param_groups:
-                for param in group["params"]:
-                    for key, value in optimizer.state.get(param, {}).items():
-                        if isinstance(value, th.Tensor) and value.dim() > 0 and value.shape != param.shape:
-                            raise ModelLoadError(
-                                where,
-                                f"{name}.pth",
-                                f"optimizer state {key!r} has shape {tuple(value.shape)} for a parameter of "
-                                f"shape {tuple(param.shape)}.",
-                            )
-
-    def load_replay_buffer(
-        self,
-        path: str | pathlib.Path | io.BufferedIOBase,
-        truncate_last_traj: bool = True,
-        trusted: bool = False,
-    ) -> None:
-        """SB3's ``load_replay_buffer`` through the allow-list unpickler, checked before it replaces anything.
-
-        The buffer must be a ``ReplayBuffer`` whose observation and action shapes and number of envs
-        match this model, with finite contents; otherwise
-        :class:`~sb3_maxent.common.serialization.ModelLoadError` is raised and the current buffer stays.
-
-        The other parameters are SB3's.
-
-        :param trusted: unpickle with cloudpickle as SB3 does (only for files you made yourself)
-        """
-        buffer = load_pickle(path, "replay buffer", trusted)
-        self._check_replay_buffer(buffer, path)
-        previous = self.replay_buffer
-        self.replay_buffer = buffer
-        try:
-            if isinstance(buffer, HerReplayBuffer):
-                if self.env is None:
-                    raise ModelLoadError(path, "replay buffer", "a HerReplayBuffer needs the model to have an env.")
-                buffer.set_env(self.env)
-                if truncate_last_traj:
-                    buffer.truncate_last_trajectory()
-            # the saved device may not exist here (SB3 GH#1561)
-            buffer.device = self.device
-        except Exception:
-            self.replay_buffer = previous
-            raise
-
-    def _check_replay_buffer(self, buffer: Any, path: Any) -> None:
-        part = "replay buffer"
-        if not isinstance(buffer, ReplayBuffer):
-            raise ModelLoadError(path, part, f"the file holds a {type(buffer).__name__}, not a ReplayBuffer.")
-        expected_obs = get_obs_shape(self.observation_space)
-        if isinstance(buffer, DictReplayBuffer) != isinstance(expected_obs, dict) or (buffer.obs_shape != expected_obs):
-            raise ModelLoadError(
-                path, part, f"its observations have shape {buffer.obs_shape}, the model's have {expected_obs}."
-            )
-        if buffer.action_dim != get_action_dim(self.action_space) or buffer.n_envs != self.n_envs:
-            raise ModelLoadError(
-                path,
-                part,
-                f"it was filled with action_dim={buffer.action_dim}, n_envs={buffer.n_envs}; the model has "
-                f"action_dim={get_action_dim(self.action_space)}, n_envs={self.n_envs}.",
-            )
-        arrays = (
-            dict(buffer.observations) if isinstance(buffer, DictReplayBuffer) else {"observations": buffer.observations}
-        )
-        arrays.update(actions=buffer.actions, rewards=buffer.rewards)
-        self._check_replay_buffer_layout(buffer, path)
-        filled = buffer.buffer_size if buffer.full else buffer.pos
-        for name, array in arrays.items():
-            if np.issubdtype(array.dtype, np.floating) and not np.isfinite(array[:filled]).all():
-                raise ModelLoadError(path, f"{part}/{name}", "it contains NaN or inf values.")
-
-    def _check_replay_buffer_layout(self, buffer: ReplayBuffer, path: Any) -> None:
-        """Every array of the buffer has the shape ``(buffer_size, n_envs, ...)`` and a numeric dtype that its
-        space implies, and ``pos``/``full`` fit ``buffer_size``: a buffer that looks right outside but not inside
-        would fail later in ``learn`` with a bare ``IndexError`` or ``ValueError``."""
-        part = "replay buffer"
-        size = buffer.buffer_size
-        if not (isinstance(size, int) and size >= 1 and isinstance(buffer.full, (bool, np.bool_))):
-            raise ModelLoadError(path, part, f"buffer_size={size!r} and full={buffer.full!r} are not valid.")
-        if not (isinstance(buffer.pos, (int, np.integer)) and 0 <= buffer.pos < size):
-            raise ModelLoadError(path, part, f"its position pos={buffer.pos!r} is outside [0, buffer_size={size}).")
-        lead = (size, buffer.n_envs)
-        expected: dict[str, tuple[Any, tuple[int, ...]]] = {}
-        obs_shape = get_obs_shape(self.observation_space)
-        names = ["observations"] + ([] if buffer.optimize_memory_usage else ["next_observations"])
-        for name in names:
-            if isinstance(obs_shape, dict):
-                for key, shape in obs_shape.items():
-                    space = self.observation_space[key]  # type: ignore[index]
-                    expected[f"{name}/{key}"] = (getattr(buffer, name, {}).get(key), (*lead, *shape), space.dtype)
-            else:
-                expected[name] = (getattr(buffer, name, None), (*lead, *obs_shape), self.observation_space.dtype)
-        expected["actions"] = (buffer.actions, (*lead, get_action_dim(self.action_space)), None)
-        for name in ("rewards", "dones", "timeouts"):
-            expected[name] = (getattr(buffer, name, None), lead, np.float32)
-        for name, (array, shape, dtype) in expected.items():
-            if not isinstance(array, np.ndarray) or array.shape != shape:
-                found = array.shape if isinstance(array, np.ndarray) else type(array).__name__
-                raise ModelLoadError(path, f"{part}/{name}", f"it has shape {found}, expected {shape}.")
-            if array.dtype.kind not in "biuf" or (dtype is not None and array.dtype != np.dtype(dtype)):
-                want = np.dtype(dtype) if dtype is not None else "a numeric dtype"
-                raise ModelLoadError(path, f"{part}/{name}", f"it has dtype {array.dtype}, expected {want}.")
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts = ["policy", "actor.optimizer", "critic.optimizer"]

@@ -118,12 +118,13 @@ class Temperature:
         """Target entropy at this point of training."""
         return self.target_schedule(progress_remaining)
 
-    def update(self, entropy: th.Tensor, progress_remaining: float) -> float | None:
+    def update(self, entropy: th.Tensor, progress_remaining: float) -> th.Tensor | None:
         """One Adam step on ``log_ent_coef`` (learned mode only).
 
         :param entropy: the policy's entropy per state on the current batch
         :param progress_remaining: SB3's progress (1 -> 0), to read an annealed target
-        :return: the loss value, or ``None`` when alpha is not learned
+        :return: the loss, detached (a tensor on the device: reading it is left to the caller, once per ``train()``),
+            or ``None`` when alpha is not learned
         """
         if self.optimizer is None or self.log_ent_coef is None:
             return None
@@ -131,7 +132,7 @@ class Temperature:
         self.optimizer.zero_grad()
         loss.backward()
         self.optimizer.step()
-        return loss.item()
+        return loss.detach()
 
 
 def check_ent_coef(ent_coef: object) -> None:

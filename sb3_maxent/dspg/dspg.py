@@ -153,6 +153,6 @@ class DSPG(MaxEntSAC):
         self.actor.optimizer.step()
 
         entropy = -log_prob.detach().mean(dim=0)  # (B,) the Shannon estimate, for the temperature
-        loss_actor = objective.item() / (log_prob.numel() if self.clip_objective == "sum" else 1)  # the mean, logged
-        losses = {"critic_loss": loss_critic.item(), "actor_loss": loss_actor, "grad_norm": grad_norm.item()}
+        loss_actor = objective.detach() / (log_prob.numel() if self.clip_objective == "sum" else 1)  # the mean, logged
+        losses = {"critic_loss": loss_critic.detach(), "actor_loss": loss_actor, "grad_norm": grad_norm.detach()}
         return entropy, losses

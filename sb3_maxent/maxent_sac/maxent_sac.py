@@ -224,7 +224,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm, SAC):
                 "log(pi^(beta-1)) / (1 - beta) is -log pi, the Shannon estimate. Pass e.g. n_entropy_samples=8."
             )
         self.n_entropy_samples = int(n_entropy_samples)
-        self._entropy_clamped: list[float] = []  # per gradient step, for train/entropy_clamped (Tsallis)
+        self._entropy_clamped: list[th.Tensor] = []  # per gradient step, for train/entropy_clamped (Tsallis)
         if _init_setup_model:
             self._setup_model()
 
@@ -492,7 +492,7 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm, SAC):
 
         # the entropy estimate (Shannon, one sample: -log pi(a~|s)), members averaged, for the temperature
         entropy = th.stack([entropy for _, _, entropy in samples]).mean(dim=0)
-        losses = {"critic_loss": loss_critic.item(), "actor_loss": loss_actor}
+        losses = {"critic_loss": loss_critic.detach(), "actor_loss": loss_actor}
         if self._entropy_clamped:  # Tsallis: the fraction of per-dimension terms at the authors' density bounds
-            losses["entropy_clamped"] = float(np.mean(self._entropy_clamped))
+            losses["entropy_clamped"] = th.stack(self._entropy_clamped).mean()
         return entropy.detach().flatten(), losses

@@ -244,4 +244,4 @@ class SACD(MaxEntOffPolicyAlgorithm):
 
         # the entropy of the batch's policy (before this actor step; members averaged), for the temperature
         entropy = th.stack(entropies).mean(dim=0)
-        return entropy.detach(), {"critic_loss": loss_critic.item(), "actor_loss": loss_actor}
+        return entropy.detach(), {"critic_loss": loss_critic.detach(), "actor_loss": loss_actor}

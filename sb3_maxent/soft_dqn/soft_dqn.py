@@ -165,7 +165,8 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
         return [self.policy.optimizer]
 
     def _sync_policy_temperature(self) -> None:
-        self.policy.temperature = self.temperature.value(self._current_progress_remaining).item()
+        # a float from the schedule (alpha is never learned here): no tensor, no device sync per env step
+        self.policy.temperature = float(self.temperature.schedule(self._current_progress_remaining))
 
     def _on_step(self) -> None:
         """Called after each environment step: the Boltzmann policy follows an annealed temperature, and the
@@ -195,7 +196,7 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
 
         # entropy of the Boltzmann policy on the batch, for the logs
         log_probs = th.log_softmax(q_values.detach() / ent_coef, dim=1)
-        return shannon_categorical(log_probs), {"loss": loss.item()}
+        return shannon_categorical(log_probs), {"loss": loss.detach()}
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "q_net", "q_net_target"]

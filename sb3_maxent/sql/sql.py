@@ -232,4 +232,4 @@ class SQL(MaxEntOffPolicyAlgorithm):
         self.actor.optimizer.zero_grad()
         loss_actor.backward()
         self.actor.optimizer.step()
-        return None, {"critic_loss": loss_critic.item(), "actor_loss": loss_actor.item()}
+        return None, {"critic_loss": loss_critic.detach(), "actor_loss": loss_actor.detach()}

@@ -1,0 +1,259 @@
+"""Saving and loading a model without running code from the file (docs/guide/security.md).
+
+:class:`SafeLoadingMixin` overrides SB3's ``load``, ``set_parameters`` and ``load_replay_buffer``: every file goes
+through :class:`~sb3_maxent.common.serialization.ModelArchive` (or the allow-list unpickler), and is checked before
+it replaces anything the model has. SB3 keeps this apart from the training loop in ``save_util.py``; so does the
+package.
+"""
+
+from __future__ import annotations
+
+import copy
+import io
+import pathlib
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
+from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
+from stable_baselines3.common.save_util import recursive_getattr
+from stable_baselines3.common.type_aliases import GymEnv
+from stable_baselines3.common.utils import get_device
+from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
+
+from sb3_maxent.common.serialization import ModelArchive, ModelLoadError, check_finite_tensors, load_pickle
+
+SelfSafeLoading = TypeVar("SelfSafeLoading", bound="SafeLoadingMixin")
+
+
+class SafeLoadingMixin:
+    """SB3's loading methods, checked and all or nothing; put it before SB3's ``BaseAlgorithm`` in the bases."""
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfSafeLoading],
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        trusted: bool = False,
+        **kwargs: Any,
+    ) -> SelfSafeLoading:
+        """SB3's ``load``, without running code from the file: pickled parts go through an allow-list.
+
+        The zip is read once and checked before the model is built: members present, CRCs right, tensors
+        readable and finite, every pickled entry of ``data`` a known data type. Any failure raises
+        :class:`~sb3_maxent.common.serialization.ModelLoadError` naming the file and the part.
+
+        The other parameters are SB3's.
+
+        :param trusted: unpickle with cloudpickle as SB3 does (only for files you made yourself: it can
+            run code from the file)
+        :param custom_objects: as in SB3: entries of ``data`` to replace instead of decoding them
+        """
+        archive = ModelArchive(path, device=get_device(device), trusted=trusted, custom_objects=custom_objects)
+        if isinstance(kwargs.get("policy_kwargs"), dict):
+            kwargs["policy_kwargs"] = cls._with_added_policy_kwargs(kwargs["policy_kwargs"], archive)
+        try:
+            model = super().load(
+                io.BytesIO(archive.raw),
+                env=env,
+                device=device,
+                custom_objects=archive.sb3_custom_objects(),
+                print_system_info=print_system_info,
+                force_reset=force_reset,
+                **kwargs,
+            )
+        except ModelLoadError as error:
+            raise ModelLoadError(path, error.part, error.reason) from error
+        except (KeyError, ValueError, RuntimeError, TypeError, AttributeError, AssertionError) as error:
+            if isinstance(error.__context__, ModelLoadError):  # SB3's legacy-DQN patch failed on our error
+                context = error.__context__
+                raise ModelLoadError(path, context.part, context.reason) from error
+            raise ModelLoadError(path, "model", f"{type(error).__name__}: {error}") from error
+        model._check_variables(path)
+        return model
+
+    #: keys the algorithm writes into its own copy of ``policy_kwargs`` (SB3's OffPolicyAlgorithm adds ``use_sde``)
+    ADDED_POLICY_KWARGS: ClassVar[tuple[str, ...]] = ("use_sde",)
+
+    @classmethod
+    def _with_added_policy_kwargs(cls, given: dict[str, Any], archive: ModelArchive) -> dict[str, Any]:
+        """The caller's ``policy_kwargs`` plus the keys the algorithm added itself when it was saved, so that SB3's
+        ``load`` does not report them as a difference (SB3 writes them into the caller's own dict; the package
+        copies it first, so the caller's dict never has them)."""
+        stored = archive.entries.get("policy_kwargs", archive.data.get("policy_kwargs"))
+        if not isinstance(stored, dict):
+            return given
+        merged = dict(given)
+        for key in cls.ADDED_POLICY_KWARGS:
+            if key in stored and key not in merged:
+                merged[key] = stored[key]
+        return merged
+
+    def _expected_variable_shapes(self) -> dict[str, tuple[int, ...]]:
+        """Shapes of the plain tensors saved beside the state dicts (SB3 assigns them without a check)."""
+        return {"temperature.log_ent_coef": (1,)} if self.temperature.learned else {}
+
+    def _check_variables(self, path: Any) -> None:
+        for name, shape in self._expected_variable_shapes().items():
+            value = recursive_getattr(self, name)
+            if tuple(value.shape) != shape:
+                raise ModelLoadError(
+                    path, "pytorch_variables.pth", f"{name} has shape {tuple(value.shape)}, not {shape}."
+                )
+
+    def set_parameters(
+        self,
+        load_path_or_dict: str | pathlib.Path | io.BufferedIOBase | dict[str, Any],
+        exact_match: bool = True,
+        device: th.device | str = "auto",
+    ) -> None:
+        """SB3's ``set_parameters``, all or nothing: on any failure the model keeps its previous parameters.
+
+        Raises :class:`~sb3_maxent.common.serialization.ModelLoadError` for damaged files, missing
+        objects, tensors of the wrong shape and NaN or inf values.
+        """
+        if isinstance(load_path_or_dict, dict):
+            where: Any = "<parameters dict>"
+            params = load_path_or_dict
+            check_finite_tensors(params, where, "parameters")
+        else:
+            where = load_path_or_dict
+            params = ModelArchive(load_path_or_dict, device=get_device(device), decode_data=False).params
+        params = self._renamed_parameters(params)
+        backup = copy.deepcopy(self.get_parameters())
+        try:
+            super().set_parameters(params, exact_match=exact_match, device=device)
+            self._check_optimizer_states(where)
+        except Exception as error:
+            for name, state in backup.items():
+                recursive_getattr(self, name).load_state_dict(state)
+            if isinstance(error, ModelLoadError):
+                raise
+            if isinstance(error, (KeyError, ValueError, RuntimeError, TypeError, IndexError)):
+                raise ModelLoadError(where, "parameters", f"{type(error).__name__}: {error}") from error
+            raise
+
+    #: names an earlier file may use for a part this class saves under another name (new name -> old name)
+    LEGACY_PARAMETER_NAMES: ClassVar[dict[str, str]] = {}
+
+    def _renamed_parameters(self, params: dict[str, Any]) -> dict[str, Any]:
+        """``params`` with parts saved under an old name (:attr:`LEGACY_PARAMETER_NAMES`) under the current one."""
+        expected = set(self._get_torch_save_params()[0])
+        renamed = dict(params)
+        for new, old in self.LEGACY_PARAMETER_NAMES.items():
+            if new in expected and new not in renamed and old in renamed:
+                renamed[new] = renamed.pop(old)
+        return renamed
+
+    def _check_optimizer_states(self, where: Any) -> None:
+        """Adam's moments must match their parameters (``load_state_dict`` of an optimizer does not check)."""
+        for name in self._get_torch_save_params()[0]:
+            optimizer = recursive_getattr(self, name)
+            if not isinstance(optimizer, th.optim.Optimizer):
+                continue
+            for group in optimizer.param_groups:
+                for param in group["params"]:
+                    for key, value in optimizer.state.get(param, {}).items():
+                        if isinstance(value, th.Tensor) and value.dim() > 0 and value.shape != param.shape:
+                            raise ModelLoadError(
+                                where,
+                                f"{name}.pth",
+                                f"optimizer state {key!r} has shape {tuple(value.shape)} for a parameter of "
+                                f"shape {tuple(param.shape)}.",
+                            )
+
+    def load_replay_buffer(
+        self,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        truncate_last_traj: bool = True,
+        trusted: bool = False,
+    ) -> None:
+        """SB3's ``load_replay_buffer`` through the allow-list unpickler, checked before it replaces anything.
+
+        The buffer must be a ``ReplayBuffer`` whose observation and action shapes and number of envs
+        match this model, with finite contents; otherwise
+        :class:`~sb3_maxent.common.serialization.ModelLoadError` is raised and the current buffer stays.
+
+        The other parameters are SB3's.
+
+        :param trusted: unpickle with cloudpickle as SB3 does (only for files you made yourself)
+        """
+        buffer = load_pickle(path, "replay buffer", trusted)
+        self._check_replay_buffer(buffer, path)
+        previous = self.replay_buffer
+        self.replay_buffer = buffer
+        try:
+            if isinstance(buffer, HerReplayBuffer):
+                if self.env is None:
+                    raise ModelLoadError(path, "replay buffer", "a HerReplayBuffer needs the model to have an env.")
+                buffer.set_env(self.env)
+                if truncate_last_traj:
+                    buffer.truncate_last_trajectory()
+            # the saved device may not exist here (SB3 GH#1561)
+            buffer.device = self.device
+        except Exception:
+            self.replay_buffer = previous
+            raise
+
+    def _check_replay_buffer(self, buffer: Any, path: Any) -> None:
+        part = "replay buffer"
+        if not isinstance(buffer, ReplayBuffer):
+            raise ModelLoadError(path, part, f"the file holds a {type(buffer).__name__}, not a ReplayBuffer.")
+        expected_obs = get_obs_shape(self.observation_space)
+        if isinstance(buffer, DictReplayBuffer) != isinstance(expected_obs, dict) or (buffer.obs_shape != expected_obs):
+            raise ModelLoadError(
+                path, part, f"its observations have shape {buffer.obs_shape}, the model's have {expected_obs}."
+            )
+        if buffer.action_dim != get_action_dim(self.action_space) or buffer.n_envs != self.n_envs:
+            raise ModelLoadError(
+                path,
+                part,
+                f"it was filled with action_dim={buffer.action_dim}, n_envs={buffer.n_envs}; the model has "
+                f"action_dim={get_action_dim(self.action_space)}, n_envs={self.n_envs}.",
+            )
+        arrays = (
+            dict(buffer.observations) if isinstance(buffer, DictReplayBuffer) else {"observations": buffer.observations}
+        )
+        arrays.update(actions=buffer.actions, rewards=buffer.rewards)
+        self._check_replay_buffer_layout(buffer, path)
+        filled = buffer.buffer_size if buffer.full else buffer.pos
+        for name, array in arrays.items():
+            if np.issubdtype(array.dtype, np.floating) and not np.isfinite(array[:filled]).all():
+                raise ModelLoadError(path, f"{part}/{name}", "it contains NaN or inf values.")
+
+    def _check_replay_buffer_layout(self, buffer: ReplayBuffer, path: Any) -> None:
+        """Every array of the buffer has the shape ``(buffer_size, n_envs, ...)`` and a numeric dtype that its
+        space implies, and ``pos``/``full`` fit ``buffer_size``: a buffer that looks right outside but not inside
+        would fail later in ``learn`` with a bare ``IndexError`` or ``ValueError``."""
+        part = "replay buffer"
+        size = buffer.buffer_size
+        if not (isinstance(size, int) and size >= 1 and isinstance(buffer.full, (bool, np.bool_))):
+            raise ModelLoadError(path, part, f"buffer_size={size!r} and full={buffer.full!r} are not valid.")
+        if not (isinstance(buffer.pos, (int, np.integer)) and 0 <= buffer.pos < size):
+            raise ModelLoadError(path, part, f"its position pos={buffer.pos!r} is outside [0, buffer_size={size}).")
+        lead = (size, buffer.n_envs)
+        expected: dict[str, tuple[Any, tuple[int, ...]]] = {}
+        obs_shape = get_obs_shape(self.observation_space)
+        names = ["observations"] + ([] if buffer.optimize_memory_usage else ["next_observations"])
+        for name in names:
+            if isinstance(obs_shape, dict):
+                for key, shape in obs_shape.items():
+                    space = self.observation_space[key]  # type: ignore[index]
+                    expected[f"{name}/{key}"] = (getattr(buffer, name, {}).get(key), (*lead, *shape), space.dtype)
+            else:
+                expected[name] = (getattr(buffer, name, None), (*lead, *obs_shape), self.observation_space.dtype)
+        expected["actions"] = (buffer.actions, (*lead, get_action_dim(self.action_space)), None)
+        for name in ("rewards", "dones", "timeouts"):
+            expected[name] = (getattr(buffer, name, None), lead, np.float32)
+        for name, (array, shape, dtype) in expected.items():
+            if not isinstance(array, np.ndarray) or array.shape != shape:
+                found = array.shape if isinstance(array, np.ndarray) else type(array).__name__
+                raise ModelLoadError(path, f"{part}/{name}", f"it has shape {found}, expected {shape}.")
+            if array.dtype.kind not in "biuf" or (dtype is not None and array.dtype != np.dtype(dtype)):
+                want = np.dtype(dtype) if dtype is not None else "a numeric dtype"
+                raise ModelLoadError(path, f"{part}/{name}", f"it has dtype {array.dtype}, expected {want}.")

@@ -1,0 +1,74 @@
+"""Numeric precision of the gradient steps: ``precision="bf16"`` (mixed precision) and ``matmul_precision``.
+
+Both are arguments of every algorithm; :meth:`~sb3_maxent.common.off_policy.MaxEntOffPolicyAlgorithm.train`
+enters these context managers around its gradient steps only, so collection and ``predict`` stay float32
+(docs/guide/performance.md).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import warnings
+from collections.abc import Iterator
+
+import torch as th
+
+#: Accepted ``precision`` values.
+PRECISIONS = ("fp32", "bf16")
+_warned_bf16 = False
+
+
+def bf16_is_fast(device: th.device) -> bool:
+    """Whether bfloat16 products run on dedicated hardware: a CUDA device, or a CPU with AMX or AVX-512 BF16."""
+    if device.type == "cuda":
+        return True
+    cpu = getattr(th, "cpu", None)
+    checks = [getattr(cpu, name, None) for name in ("_is_amx_tile_supported", "_is_avx512_bf16_supported")]
+    return any(check() for check in checks if check is not None)
+
+
+@contextlib.contextmanager
+def mixed_precision(precision: str, device: th.device) -> Iterator[None]:
+    """``torch.autocast`` in bfloat16 for ``precision="bf16"`` where the hardware runs it fast; elsewhere (a CPU
+    without AMX or AVX-512 BF16, where bf16 is slower) it warns once and keeps float32."""
+    global _warned_bf16
+    if precision != "bf16":
+        yield
+        return
+    if not bf16_is_fast(device):
+        if not _warned_bf16:
+            message = "precision='bf16': this CPU has neither AMX nor AVX-512 BF16; training stays in float32"
+            warnings.warn(message, stacklevel=3)
+            _warned_bf16 = True
+        yield
+        return
+    with th.autocast(device_type=device.type, dtype=th.bfloat16):
+        yield
+
+
+#: Accepted ``matmul_precision`` values: None leaves torch's global setting alone.
+MATMUL_PRECISIONS = (None, "highest", "high", "medium")
+
+
+@contextlib.contextmanager
+def float32_matmul_precision(precision: str | None) -> Iterator[None]:
+    """``torch.set_float32_matmul_precision(precision)`` within the block, the previous setting after it."""
+    if precision is None:
+        yield
+        return
+    previous = th.get_float32_matmul_precision()
+    th.set_float32_matmul_precision(precision)
+    try:
+        yield
+    finally:
+        th.set_float32_matmul_precision(previous)
+
+
+def check_precision(precision: str, matmul_precision: str | None) -> None:
+    """Raise a ``ValueError`` naming the accepted values for an unknown ``precision`` or ``matmul_precision``."""
+    if matmul_precision not in MATMUL_PRECISIONS:
+        raise ValueError(
+            f"matmul_precision={matmul_precision!r}: use None (torch's setting) or one of {MATMUL_PRECISIONS[1:]}"
+        )
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision={precision!r}: use 'fp32' (the default) or 'bf16' (mixed precision)")
