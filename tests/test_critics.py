@@ -255,6 +255,21 @@ def test_bf16_mixed_precision_trains_and_stays_finite(model_class, env_id):
         model_class("MlpPolicy", env_id, precision="fp16")
 
 
+def test_bf16_reads_the_updated_weights_in_every_gradient_step():
+    """Four gradient steps in one train() call equal four calls of one step: no forward pass under autocast reads
+    a bfloat16 copy of a weight made before an optimizer step changed it (autocast's weight cache)."""
+    weights = []
+    for calls, steps in ((1, 4), (4, 1)):
+        model = MaxEntSAC("MlpPolicy", "Pendulum-v1", seed=0, precision="bf16", learning_starts=100, batch_size=32,
+                          buffer_size=1000, policy_kwargs=dict(net_arch=[32]))  # fmt: skip
+        model.learn(101)
+        th.manual_seed(1)
+        for _ in range(calls):
+            model.train(gradient_steps=steps, batch_size=32)
+        weights.append(th.cat([param.detach().flatten() for param in model.policy.parameters()]))
+    assert th.equal(weights[0], weights[1])
+
+
 def test_bf16_on_a_cpu_without_it_warns_once_and_keeps_float32(monkeypatch):
     from sb3_maxent.common import precision
 

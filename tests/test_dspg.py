@@ -112,6 +112,21 @@ def test_dspg_save_load_keeps_the_target_policy(tmp_path):
     assert np.allclose(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
 
 
+def test_dspg_stores_n_action_samples_under_its_own_name_and_reads_older_files(tmp_path):
+    model = DSPG("MlpPolicy", "Pendulum-v1", seed=1, n_action_samples=3, **SMALL)
+    assert model.n_action_samples == 3 and model.n_entropy_samples == 1  # MaxEntSAC's own knob is not used
+    model.save(tmp_path / "new.zip")
+    assert DSPG.load(tmp_path / "new.zip").n_action_samples == 3
+    # a file written before 0.1.0 held the samples per state as n_entropy_samples and no n_action_samples
+    del model.n_action_samples
+    model.n_entropy_samples = 3
+    model.save(tmp_path / "old.zip")
+    loaded = DSPG.load(tmp_path / "old.zip")
+    assert (loaded.n_action_samples, loaded.n_entropy_samples) == (3, 1)
+    loaded.set_env(model.get_env())
+    loaded.learn(120)  # the shapes of the sampled actions follow n_action_samples
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [

@@ -11,9 +11,9 @@ from sb3_maxent.envs import GRIDWORLD_ID, MOVE_NAMES
 from sb3_maxent.tabular.agents import (
     boltzmann_policy,
     q_learning_target,
-    soft_q_target,
     soft_value,
     soft_value_iteration,
+    tabular_soft_q_target,
 )
 from sb3_maxent.tabular.demo import TEMPERATURE_EXPERIMENTS, heads_for_goal, train_agent
 
@@ -46,13 +46,13 @@ def test_grid_world_cut_off_at_100_steps():
 
 def test_tabular_targets_by_hand():
     q = np.array([1.0, 0.0])
-    # V = tau log(e^(1/tau) + e^0); tau = 0.5: 0.5 log(e^2 + 1)
+    # V = alpha log(e^(1/alpha) + e^0); alpha = 0.5: 0.5 log(e^2 + 1)
     assert soft_value(q, 0.5) == pytest.approx(0.5 * math.log(math.e**2 + 1))
     assert soft_value(np.array([1e4, 0.0]), 0.01) == pytest.approx(1e4)  # no overflow
     assert boltzmann_policy(q, 0.5) == pytest.approx([math.e**2 / (math.e**2 + 1), 1 / (math.e**2 + 1)])
     assert q_learning_target(0.5, q, False, 0.9) == pytest.approx(0.5 + 0.9)
     assert q_learning_target(0.5, q, True, 0.9) == 0.5
-    assert soft_q_target(0.0, q, False, 0.9, 0.5) == pytest.approx(0.9 * 0.5 * math.log(math.e**2 + 1))
+    assert tabular_soft_q_target(0.0, q, False, 0.9, 0.5) == pytest.approx(0.9 * 0.5 * math.log(math.e**2 + 1))
 
 
 @pytest.mark.parametrize(
@@ -62,7 +62,7 @@ def test_tabular_targets_by_hand():
 def test_exact_soft_values(gamma, temperature, goal_seeking):
     """Soft value iteration: whether the soft-optimal move from the start heads for the goal.
 
-    The entropy stream tau log 8 / (1 - gamma) against the goal's reward of 1 decides it.
+    The entropy stream alpha log 8 / (1 - gamma) against the goal's reward of 1 decides it.
     """
     env = gym.make(GRIDWORLD_ID)
     q = soft_value_iteration(env, gamma, temperature, iterations=2000)
@@ -81,8 +81,8 @@ def test_high_temperature_avoids_the_goal_and_annealing_restores_it():
         label: train_agent("soft", episodes, seed=0, temperature=temperature, label=label)
         for label, temperature, episodes in TEMPERATURE_EXPERIMENTS
     }
-    hot, annealed = runs["soft, tau = 1.0"], runs["soft, tau annealed 0.5 -> 0.005"]
-    # at tau = 1 the entropy bonus tau log 8 / (1 - gamma) = 20.8 outweighs the goal's reward of 1
+    hot, annealed = runs["soft, alpha = 1.0"], runs["soft, alpha annealed 0.5 -> 0.005"]
+    # at alpha = 1 the entropy bonus alpha log 8 / (1 - gamma) = 20.8 outweighs the goal's reward of 1
     assert not heads_for_goal(hot.agent.greedy_action(hot.start_state))
     assert heads_for_goal(annealed.agent.greedy_action(annealed.start_state))
     assert annealed.stats.returns[-100:].mean() > 0.9

@@ -36,7 +36,9 @@ CASES = [
 @pytest.mark.parametrize("algo, env_id, overrides", CASES)
 def test_tune_export_and_train_from_the_export(algo, env_id, overrides, tmp_path, capsys):
     logs = str(tmp_path / "logs")
-    assert main(["tune", "--algo", algo, "--env", env_id, "-n", "300", "--n-trials", "2", "-f", logs, *TINY,
+    # [64, 64] nets and a gradient step every 8 env steps: the round trip is under test here, not the budget
+    cheap = ["--fix-params", "net_arch:small", "train_freq:8"]
+    assert main(["tune", "--algo", algo, "--env", env_id, "-n", "300", "--n-trials", "2", "-f", logs, *TINY, *cheap,
                  "--hyperparams", *overrides]) == 0  # fmt: skip
     study = optuna.load_study(
         study_name=f"{algo}-{env_id}", storage=f"sqlite:///{tmp_path / 'logs' / algo / 'optuna.db'}"
@@ -194,7 +196,7 @@ def test_sampled_net_arch_is_merged_into_the_entrys_policy_kwargs(tmp_path):
     conf.write_text("Pendulum-v1:\n  n_timesteps: 200\n  learning_starts: 50\n  policy_kwargs: {log_std_init: -2.0}\n")
     logs = str(tmp_path / "logs")
     assert main(["tune", "--algo", "maxent_sac", "--env", "Pendulum-v1", "--conf-file", str(conf), "--n-trials", "1",
-                 "-f", logs, *TINY]) == 0  # fmt: skip
+                 "-f", logs, *TINY, "--fix-params", "train_freq:8"]) == 0  # fmt: skip
     assert (
         main(["export", "--algo", "maxent_sac", "--env", "Pendulum-v1", "-f", logs, "-o", str(tmp_path / "t.yml")]) == 0
     )

@@ -42,7 +42,9 @@ def mixed_precision(precision: str, device: th.device) -> Iterator[None]:
             _warned_bf16 = True
         yield
         return
-    with th.autocast(device_type=device.type, dtype=th.bfloat16):
+    # No weight cache: autocast would keep each weight's bf16 copy until the context ends, and the optimizer
+    # steps in between update the float32 weights in place, so later forward passes would read stale weights.
+    with th.autocast(device_type=device.type, dtype=th.bfloat16, cache_enabled=False):
         yield
 
 

@@ -81,14 +81,12 @@ class DSPG(MaxEntSAC):
             raise ValueError(f"clip_objective must be 'sum' (the authors') or 'mean', got {clip_objective!r}")
         self.max_grad_norm = float(max_grad_norm)
         self.clip_objective, self.baseline = clip_objective, bool(baseline)
-        super().__init__(*args, n_entropy_samples=int(n_action_samples), **kwargs)
-
-    @property
-    def n_action_samples(self) -> int:
-        """Actions sampled per state (stored as MaxEntSAC's ``n_entropy_samples``)."""
-        return self.n_entropy_samples
+        self.n_action_samples = int(n_action_samples)
+        super().__init__(*args, **kwargs)  # MaxEntSAC's n_entropy_samples stays 1: DSPG's maths does not read it
 
     def _setup_model(self) -> None:
+        if self.n_entropy_samples != 1:  # a file saved before 0.1.0 stored n_action_samples under this name
+            self.n_action_samples, self.n_entropy_samples = self.n_entropy_samples, 1
         super()._setup_model()
         if not isinstance(self.policy, DSPGPolicy):
             raise ValueError(
@@ -109,7 +107,7 @@ class DSPG(MaxEntSAC):
 
         :return: actions (M*B, D), copy j of the batch in rows ``j*B .. (j+1)*B``; ``log pi(a|s)`` as (M, B)
         """
-        mean, log_std, _ = actor.get_action_dist_params(self._repeat(observations))
+        mean, log_std, _ = actor.get_action_dist_params(self._repeat(observations, self.n_action_samples))
         distribution = actor.action_dist.proba_distribution(mean, log_std)
         with th.no_grad():
             gaussian_actions = distribution.distribution.sample()
@@ -124,7 +122,7 @@ class DSPG(MaxEntSAC):
         with th.no_grad():
             next_actions, next_log_prob = self._sampled_log_prob(self.actor_target, replay_data.next_observations)
             next_q_values = self._q_values(
-                self.critic_target, self._repeat(replay_data.next_observations), next_actions
+                self.critic_target, self._repeat(replay_data.next_observations, self.n_action_samples), next_actions
             )
             target_q_values = soft_target(
                 replay_data.rewards,
@@ -139,7 +137,8 @@ class DSPG(MaxEntSAC):
 
         actions, log_prob = self._sampled_log_prob(self.actor, replay_data.observations)
         with th.no_grad():
-            q_values = self._q_values(self.critic, self._repeat(replay_data.observations), actions)
+            observations = self._repeat(replay_data.observations, self.n_action_samples)
+            q_values = self._q_values(self.critic, observations, actions)
         objective = soft_policy_gradient_loss(
             log_prob,
             q_values.reshape(self.n_action_samples, batch_size, -1),

@@ -16,7 +16,7 @@ from sb3_maxent.common.schedules import parse_annealed
 
 
 def boltzmann_policy(q_values: np.ndarray, temperature: float) -> np.ndarray:
-    """``pi(a|s) = exp(Q(s,a)/tau) / sum_b exp(Q(s,b)/tau)`` over the last axis (computed stably)."""
+    """``pi(a|s) = exp(Q(s,a)/alpha) / sum_b exp(Q(s,b)/alpha)`` over the last axis (computed stably)."""
     logits = q_values / temperature
     logits = logits - logits.max(axis=-1, keepdims=True)
     weights = np.exp(logits)
@@ -24,7 +24,7 @@ def boltzmann_policy(q_values: np.ndarray, temperature: float) -> np.ndarray:
 
 
 def soft_value(q_values: np.ndarray, temperature: float) -> np.ndarray:
-    """Soft state value ``V(s) = tau log sum_a exp(Q(s,a)/tau)`` (Haarnoja et al. 2017, arXiv 1702.08165, eq. 3)."""
+    """Soft state value ``V(s) = alpha log sum_a exp(Q(s,a)/alpha)`` (Haarnoja et al. 2017, arXiv 1702.08165, eq. 3)."""
     logits = q_values / temperature
     top = logits.max(axis=-1)
     return temperature * (top + np.log(np.exp(logits - top[..., None]).sum(axis=-1)))
@@ -35,7 +35,7 @@ def q_learning_target(reward: float, next_q_values: np.ndarray, terminated: bool
     return reward + (0.0 if terminated else gamma * float(next_q_values.max()))
 
 
-def soft_q_target(
+def tabular_soft_q_target(
     reward: float, next_q_values: np.ndarray, terminated: bool, gamma: float, temperature: float
 ) -> float:
     """Soft Q-learning target ``r + gamma (1 - d) V(s')`` with the soft value of :func:`soft_value`."""
@@ -107,9 +107,9 @@ class EpsilonGreedyQLearning(TabularAgent):
 
 
 class SoftmaxQLearning(TabularAgent):
-    """Q-learning (max target) acting with the Boltzmann policy ``softmax(Q/tau)``.
+    """Q-learning (max target) acting with the Boltzmann policy ``softmax(Q/alpha)``.
 
-    :param temperature: tau, a float or an annealing string such as ``"lin_0.5_0.005"``
+    :param temperature: alpha, a float or an annealing string such as ``"lin_0.5_0.005"``
     """
 
     name = "softmax"
@@ -141,7 +141,7 @@ class SoftQLearning(SoftmaxQLearning):
     name = "soft"
 
     def target(self, reward: float, next_state: int, terminated: bool) -> float:
-        return soft_q_target(reward, self.q[next_state], terminated, self.gamma, self.temperature)
+        return tabular_soft_q_target(reward, self.q[next_state], terminated, self.gamma, self.temperature)
 
 
 AGENTS: dict[str, type[TabularAgent]] = {

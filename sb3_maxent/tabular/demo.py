@@ -18,9 +18,9 @@ from sb3_maxent.tabular.agents import AGENTS, EpisodeStats, TabularAgent, run_ep
 #: The temperature experiments of the docs: (label, temperature, episodes). Annealing needs more episodes:
 #: the values learned at a high temperature must shrink back once it is low (measured, docs/guide/exploration.md).
 TEMPERATURE_EXPERIMENTS = (
-    ("soft, tau = 0.05", 0.05, 500),
-    ("soft, tau = 1.0", 1.0, 500),
-    ("soft, tau annealed 0.5 -> 0.005", "exp_0.5_0.005_0.5", 1000),
+    ("soft, alpha = 0.05", 0.05, 500),
+    ("soft, alpha = 1.0", 1.0, 500),
+    ("soft, alpha annealed 0.5 -> 0.005", "exp_0.5_0.005_0.5", 1000),
 )
 
 
@@ -63,8 +63,8 @@ def train_agent(
     """Train one tabular agent on the grid world.
 
     :param name: ``"egreedy"``, ``"softmax"`` or ``"soft"``
-    :param gamma: discount; 0.9 by default, so that an entropy bonus ``tau log 8 / (1 - gamma)`` at
-        tau = 0.05 stays below the goal's reward while at tau = 1 it dominates it (docs/guide/exploration.md)
+    :param gamma: discount; 0.9 by default, so that an entropy bonus ``alpha log 8 / (1 - gamma)`` at
+        alpha = 0.05 stays below the goal's reward while at alpha = 1 it dominates it (docs/guide/exploration.md)
     """
     if name not in AGENTS:
         raise ValueError(f"unknown agent {name!r}; choose from {', '.join(AGENTS)}")
@@ -77,7 +77,7 @@ def train_agent(
     agent = AGENTS[name](env.observation_space.n, env.action_space.n, **kwargs)
     stats = run_episodes(agent, env, episodes, seed=seed)
     if label is None:
-        label = f"{name}, eps = {epsilon}" if name == "egreedy" else f"{name}, tau = {temperature}"
+        label = f"{name}, eps = {epsilon}" if name == "egreedy" else f"{name}, alpha = {temperature}"
     return AgentRun(label, agent, stats, size)
 
 
