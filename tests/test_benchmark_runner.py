@@ -109,3 +109,15 @@ def test_a_claimed_run_is_left_to_its_process(tmp_path):
     old = marker.stat().st_mtime - run.CLAIM_TIMEOUT_S - 1
     os.utime(marker, (old, old))  # a claim left by a process that died
     assert run.claim(job, tmp_path)
+
+
+@pytest.mark.parametrize("algo, variant", [("dspg", "DSPG"), ("sql", "SQL")])
+def test_the_zoo_entries_of_the_pybullet_tasks_are_the_benchmarks_settings(algo, variant):
+    """``sb3-maxent train --algo dspg --env HopperBulletEnv-v0`` trains what the benchmark measured."""
+    from sb3_maxent.zoo.hyperparams import load_hyperparams
+
+    suite = SUITES["pybullet"]
+    for env_id, steps in suite.tasks.items():
+        entry = load_hyperparams(algo, env_id)
+        assert entry.pop("n_timesteps") == steps and entry.pop("policy") == "MlpPolicy"
+        assert entry == suite.variants[variant].hyperparams(env_id, suite.common), env_id

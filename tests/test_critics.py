@@ -270,6 +270,31 @@ def test_bf16_reads_the_updated_weights_in_every_gradient_step():
     assert th.equal(weights[0], weights[1])
 
 
+ALL_MODELS = [(MaxEntSAC, "Pendulum-v1"), (SACD, "CartPole-v1"), (SoftDQN, "CartPole-v1"), (DSPG, "Pendulum-v1")]
+ALL_MODELS.append((SQL, "Pendulum-v1"))
+
+
+@pytest.mark.parametrize("model_class, env_id", ALL_MODELS)
+def test_bf16_weight_cache_changes_no_number(model_class, env_id, monkeypatch):
+    """Within a gradient step a network read again after its optimizer step must not get a cached bf16 copy of
+    its old weights: the per-step cache gives bitwise the weights that autocast without a cache gives."""
+    from sb3_maxent.common import off_policy, precision
+
+    if not precision.bf16_is_fast(th.device("cpu")):
+        pytest.skip("no AMX or AVX-512 BF16: precision='bf16' keeps float32")
+    weights = []
+    original = precision.mixed_precision
+    for cache in (True, False):
+        monkeypatch.setattr(off_policy, "mixed_precision", lambda p, d, cache_weights, c=cache: original(p, d, c))
+        model = model_class("MlpPolicy", env_id, seed=0, precision="bf16", learning_starts=64, batch_size=16,
+                            buffer_size=500, policy_kwargs=dict(net_arch=[16]))  # fmt: skip
+        model.learn(64)
+        th.manual_seed(1)
+        model.train(gradient_steps=3, batch_size=16)
+        weights.append(th.cat([param.detach().flatten() for param in model.policy.parameters()]))
+    assert th.equal(weights[0], weights[1])
+
+
 def test_bf16_on_a_cpu_without_it_warns_once_and_keeps_float32(monkeypatch):
     from sb3_maxent.common import precision
 

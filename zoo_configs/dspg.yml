@@ -14,3 +14,22 @@ Pendulum-v1:
   n_action_samples: 4
   max_grad_norm: 3.0
   policy_kwargs: {net_arch: [64, 64]}
+
+# PyBullet tasks: the benchmark's settings (benchmarks/suites.py, docs/results/benchmark.md): rl_zoo3's PyBullet
+# SAC values with nets [64, 64], no gSDE, 100k steps; tests/test_zoo_configs.py keeps the two equal.
+HalfCheetahBulletEnv-v0: &bullet
+  n_timesteps: !!float 1e5
+  policy: MlpPolicy
+  learning_rate: !!float 7.3e-4
+  buffer_size: 300000
+  batch_size: 256
+  gamma: 0.98
+  tau: 0.02
+  train_freq: 8
+  gradient_steps: 8
+  learning_starts: 10000
+  policy_kwargs: {net_arch: [64, 64]}
+  ent_coef: auto
+HopperBulletEnv-v0: *bullet
+Walker2DBulletEnv-v0: *bullet
+AntBulletEnv-v0: *bullet

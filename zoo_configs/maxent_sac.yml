@@ -79,32 +79,12 @@ HopperBulletEnv-v0:
 Walker2DBulletEnv-v0:
   <<: *bullet
   learning_rate: lin_7.3e-4
-# tuned: sb3-maxent tune --algo maxent_sac --env ReacherBulletEnv-v0 -n 8000 --n-trials 6 --n-startup-trials 3
-#   --n-evaluations 2 --eval-episodes 5 --seed 0 --fix-params entropy:shannon --hyperparams learning_starts:1000
-# tuned: optuna study 'maxent_sac-ReacherBulletEnv-v0', trial #1, mean evaluation return -3.59 after 8000 steps (sb3-maxent export)
-# measured (benchmarks/tuning_before_after.py, seeds 0-2, 8000 steps, 10 deterministic episodes each; mean ± std over seeds):
-#   -6.7 ± 3.4 before tuning (rl_zoo3's PyBullet SAC values, which this entry replaced, with learning_starts 1000)
-#   0.0 ± 1.3 after tuning. A small budget: tuned for 8k steps, not for the 3e5 of rl_zoo3's entry.
+# rl_zoo3's entry (its PyBullet SAC values, 3e5 steps). The entry tuned earlier with 6 trials of 8000 steps
+# (return near 0 after 8000 steps) is retired: it set n_timesteps 8000, far below a budget a user trains for,
+# and no study at a real budget has yet shown a tuned entry beating this one (issue 18).
 ReacherBulletEnv-v0:
-  batch_size: 512
-  buffer_size: 300000
-  ent_coef: 0.6823493012435791
-  entropy: shannon
-  gamma: 0.9998877766000583
-  gradient_steps: 7
-  learning_rate: 0.0008239165746220772
-  learning_starts: 1000
-  n_timesteps: 8000
-  policy: MlpPolicy
-  policy_kwargs:
-    log_std_init: -3
-    net_arch: [64, 64]
-    use_expln: true
-  replay_buffer_class: PrioritizedEREReplayBuffer
-  replay_buffer_kwargs: {alpha: 0.5842169744343242, eta0: 0.994105352989949}
-  tau: 0.03057857620163212
-  train_freq: 7
-  use_sde: true
+  <<: *bullet
+  n_timesteps: !!float 3e5
 
 InvertedPendulumSwingupBulletEnv-v0:
   <<: *bullet

@@ -42,32 +42,12 @@ HopperBulletEnv-v0:
 Walker2DBulletEnv-v0:
   <<: *bullet
   learning_rate: lin_7.3e-4
-# tuned: sb3-maxent tune --algo sac_ere --env ReacherBulletEnv-v0 -n 8000 --n-trials 6 --n-startup-trials 3
-#   --n-evaluations 2 --eval-episodes 5 --seed 0 --fix-params entropy:shannon --hyperparams learning_starts:1000
-# tuned: optuna study 'sac_ere-ReacherBulletEnv-v0', trial #0, mean evaluation return -2.83 after 8000 steps (sb3-maxent export)
-# measured (benchmarks/tuning_before_after.py, seeds 0-2, 8000 steps, 10 deterministic episodes each; mean ± std over seeds):
-#   -5.2 ± 3.0 before tuning (rl_zoo3's PyBullet SAC values, which this entry replaced, with learning_starts 1000)
-#   -1.7 ± 1.1 after tuning. A small budget: tuned for 8k steps, not for the 3e5 of rl_zoo3's entry.
+# rl_zoo3's entry (its PyBullet SAC values, 3e5 steps). The entry tuned earlier with 6 trials of 8000 steps
+# (return near 0 after 8000 steps) is retired: it set n_timesteps 8000, far below a budget a user trains for,
+# and no study at a real budget has yet shown a tuned entry beating this one (issue 18).
 ReacherBulletEnv-v0:
-  batch_size: 256
-  buffer_size: 300000
-  ent_coef: auto
-  entropy: shannon
-  gamma: 0.9977118863315245
-  gradient_steps: 5
-  learning_rate: 0.00044225442259978486
-  learning_starts: 1000
-  n_timesteps: 8000
-  policy: MlpPolicy
-  policy_kwargs:
-    log_std_init: -3
-    net_arch: [256, 256]
-    use_expln: true
-  replay_buffer_class: EREReplayBuffer
-  replay_buffer_kwargs: {eta0: 0.9947600542777761}
-  tau: 0.04978795271991343
-  train_freq: 5
-  use_sde: true
+  <<: *bullet
+  n_timesteps: !!float 3e5
 
 InvertedPendulumSwingupBulletEnv-v0:
   <<: *bullet

@@ -13,3 +13,23 @@ Pendulum-v1:
   learning_rate: !!float 1e-3
   ent_coef: 0.1
   policy_kwargs: {net_arch: [64, 64]}
+
+# PyBullet tasks: the benchmark's settings (benchmarks/suites.py, docs/results/benchmark.md): rl_zoo3's PyBullet
+# SAC values with nets [64, 64], no gSDE, 100k steps, and
+# alpha 0.1 (SQL does not learn it; 0.1 is what Pendulum-v1 measured); tests/test_zoo_configs.py keeps the two equal.
+HalfCheetahBulletEnv-v0: &bullet
+  n_timesteps: !!float 1e5
+  policy: MlpPolicy
+  learning_rate: !!float 7.3e-4
+  buffer_size: 300000
+  batch_size: 256
+  gamma: 0.98
+  tau: 0.02
+  train_freq: 8
+  gradient_steps: 8
+  learning_starts: 10000
+  policy_kwargs: {net_arch: [64, 64]}
+  ent_coef: 0.1
+HopperBulletEnv-v0: *bullet
+Walker2DBulletEnv-v0: *bullet
+AntBulletEnv-v0: *bullet

@@ -242,6 +242,7 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         self.critic.optimizer.zero_grad()
         loss.backward()
         self.critic.optimizer.step()
+        th.clear_autocast_cache()  # precision="bf16": later passes in this step read the updated critics' weights
         return loss
 
     def _optimizers(self) -> list[th.optim.Optimizer]:
@@ -289,11 +290,7 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         """``gradient_steps`` updates: the algorithm's :meth:`_gradient_step`, then alpha, then the targets."""
-        with (
-            float32_matmul_precision(self.matmul_precision),
-            mixed_precision(self.precision, self.device),
-            distribution_validation(False),
-        ):
+        with float32_matmul_precision(self.matmul_precision), distribution_validation(False):
             self._train(gradient_steps, batch_size)
 
     def _train(self, gradient_steps: int, batch_size: int) -> None:
@@ -312,7 +309,10 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
             # alpha of this step; a learned alpha is updated after the critic and actor steps
             ent_coef = self.temperature.value(progress_remaining)
             self._q_stats = None
-            entropy, losses = self._gradient_step(replay_data, ent_coef, discounts)
+            # one autocast context per step (precision="bf16"): its cached bf16 weights never outlive the step, and
+            # _critic_step and _actors_step clear them after their optimizer steps
+            with mixed_precision(self.precision, self.device, cache_weights=True):
+                entropy, losses = self._gradient_step(replay_data, ent_coef, discounts)
             for key, value in losses.items():
                 logs[key].append(value)
             if self._q_stats is not None:

@@ -28,9 +28,13 @@ def bf16_is_fast(device: th.device) -> bool:
 
 
 @contextlib.contextmanager
-def mixed_precision(precision: str, device: th.device) -> Iterator[None]:
+def mixed_precision(precision: str, device: th.device, cache_weights: bool = False) -> Iterator[None]:
     """``torch.autocast`` in bfloat16 for ``precision="bf16"`` where the hardware runs it fast; elsewhere (a CPU
-    without AMX or AVX-512 BF16, where bf16 is slower) it warns once and keeps float32."""
+    without AMX or AVX-512 BF16, where bf16 is slower) it warns once and keeps float32.
+
+    :param cache_weights: autocast's cache of the weights' bf16 copies, valid only while no weight read in the
+        block changes (see the comment below)
+    """
     global _warned_bf16
     if precision != "bf16":
         yield
@@ -42,9 +46,10 @@ def mixed_precision(precision: str, device: th.device) -> Iterator[None]:
             _warned_bf16 = True
         yield
         return
-    # No weight cache: autocast would keep each weight's bf16 copy until the context ends, and the optimizer
-    # steps in between update the float32 weights in place, so later forward passes would read stale weights.
-    with th.autocast(device_type=device.type, dtype=th.bfloat16, cache_enabled=False):
+    # autocast's weight cache keeps each weight's bf16 copy until the context ends, and an optimizer step in the
+    # context does not invalidate it: a later forward pass would read the weights of before the step. A caller
+    # that caches calls torch.clear_autocast_cache() after each optimizer step (the training template does).
+    with th.autocast(device_type=device.type, dtype=th.bfloat16, cache_enabled=cache_weights):
         yield
 
 
