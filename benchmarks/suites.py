@@ -97,6 +97,8 @@ SUITES: dict[str, Suite] = {
             "SQL": Variant(SQL, {"ent_coef": 0.1}),
             "DSPG": Variant(DSPG, {}),
             "DSPG + baseline": Variant(DSPG, {"baseline": True}),
+            # issue 21: mixed precision must learn what float32 learns (MaxEntSAC at fp32 is SB3's SAC to 1e-5)
+            "MaxEntSAC bf16": Variant(MaxEntSAC, {"precision": "bf16"}),
         },
         seeds={
             env_id: [0, 1, 2, 3, 4]
@@ -115,6 +117,7 @@ SUITES: dict[str, Suite] = {
         parts=[
             ["SB3 SAC", "MaxEntSAC ERE", "MaxEntSAC PER+ERE"],
             ["SQL", "MaxEntSAC Tsallis q=2", "DSPG", "DSPG + baseline"],
+            ["MaxEntSAC bf16"],
         ],
     ),
     "discrete": Suite(

@@ -9,10 +9,20 @@ from gymnasium import spaces
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import FakeImageEnv, SimpleMultiObsEnv
 
-from sb3_maxent import SACD, SoftDQN
+from sb3_maxent import DSPG, SACD, SQL, EREReplayBuffer, MaxEntSAC, SoftDQN
 
-# The package's algorithms for discrete action spaces; later ones join this list.
+# The package's algorithms for discrete action spaces (the policy and temperature tests below).
 MODEL_LIST = [SACD, SoftDQN]
+# Every zoo key's algorithm with a small env of its action space (the loop, env and callback tests below);
+# sac_ere is MaxEntSAC with ERE replay.
+ALL_MODELS = [
+    pytest.param(SACD, "CartPole-v1", {}, id="sacd"),
+    pytest.param(SoftDQN, "CartPole-v1", {}, id="soft_dqn"),
+    pytest.param(MaxEntSAC, "Pendulum-v1", {}, id="maxent_sac"),
+    pytest.param(MaxEntSAC, "Pendulum-v1", dict(replay_buffer_class=EREReplayBuffer), id="sac_ere"),
+    pytest.param(DSPG, "Pendulum-v1", {}, id="dspg"),
+    pytest.param(SQL, "Pendulum-v1", {}, id="sql"),
+]
 LEARNED_TEMPERATURE = [SACD]  # SoftDQN refuses ent_coef="auto" (tests/test_soft_dqn.py)
 SMALL = dict(buffer_size=250, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 
@@ -82,7 +92,7 @@ def test_policies(model_class, policy, env_fn, policy_kwargs):
     assert model.action_space.contains(int(action))
 
 
-@pytest.mark.parametrize("model_class", MODEL_LIST)
+@pytest.mark.parametrize("model_class, env_id, extra", ALL_MODELS)
 @pytest.mark.parametrize(
     "options",
     [
@@ -92,28 +102,30 @@ def test_policies(model_class, policy, env_fn, policy_kwargs):
         dict(optimize_memory_usage=True, replay_buffer_kwargs=dict(handle_timeout_termination=False)),
     ],
 )
-def test_loop_options(model_class, options):
-    model = model_class("MlpPolicy", "CartPole-v1", **dict(SMALL, **options))
+def test_loop_options(model_class, env_id, extra, options):
+    if extra and ("n_steps" in options or "replay_buffer_kwargs" in options):
+        pytest.skip("ERE replay refuses n_steps and takes its own buffer kwargs (tests/test_buffers.py)")
+    model = model_class("MlpPolicy", env_id, **dict(SMALL, **extra, **options))
     model.learn(200)
     assert model._n_updates > 0
 
 
-@pytest.mark.parametrize("model_class", MODEL_LIST)
-def test_vectorized_envs(model_class):
-    env = make_vec_env("CartPole-v1", n_envs=4, seed=0)
-    model = model_class("MlpPolicy", env, **SMALL)
+@pytest.mark.parametrize("model_class, env_id, extra", ALL_MODELS)
+def test_vectorized_envs(model_class, env_id, extra):
+    env = make_vec_env(env_id, n_envs=4, seed=0)
+    model = model_class("MlpPolicy", env, **SMALL, **extra)
     model.learn(200)
     assert model.num_timesteps >= 200
     assert model.replay_buffer.size() * 4 >= 200
     actions, _ = model.predict(env.reset(), deterministic=True)
-    assert actions.shape == (4,)
+    assert actions.shape == (4, *model.action_space.shape)
 
 
-@pytest.mark.parametrize("model_class", MODEL_LIST)
-def test_timeouts_are_truncations(model_class):
+@pytest.mark.parametrize("model_class, env_id, extra", ALL_MODELS)
+def test_timeouts_are_truncations(model_class, env_id, extra):
     # a 5-step time limit, no termination: stored dones stay 1 but sampled dones (termination only) are 0
-    env = gym.wrappers.TimeLimit(gym.make("CartPole-v1").unwrapped, max_episode_steps=5)
-    model = model_class("MlpPolicy", env, **dict(SMALL, learning_starts=1000))
+    env = gym.wrappers.TimeLimit(gym.make(env_id).unwrapped, max_episode_steps=5)
+    model = model_class("MlpPolicy", env, **dict(SMALL, learning_starts=1000), **extra)
     model.learn(60)
     buffer = model.replay_buffer
     truncated = (buffer.timeouts[: buffer.pos] == 1).flatten()
@@ -172,11 +184,11 @@ def test_bad_arguments(model_class, kwargs, message):
         model_class("MlpPolicy", "CartPole-v1", **kwargs)
 
 
-@pytest.mark.parametrize("model_class", MODEL_LIST)
-def test_callbacks_progress_bar_and_tensorboard(model_class, tmp_path):
+@pytest.mark.parametrize("model_class, env_id, extra", ALL_MODELS)
+def test_callbacks_progress_bar_and_tensorboard(model_class, env_id, extra, tmp_path):
     from stable_baselines3.common.callbacks import CheckpointCallback
 
-    model = model_class("MlpPolicy", "CartPole-v1", tensorboard_log=str(tmp_path), **SMALL)
+    model = model_class("MlpPolicy", env_id, tensorboard_log=str(tmp_path), **SMALL, **extra)
     model.learn(120, callback=CheckpointCallback(60, str(tmp_path / "ckpt")), progress_bar=True)
     assert len(list((tmp_path / "ckpt").glob("*.zip"))) == 2
     events = list(tmp_path.glob(f"{model_class.__name__}_1/events.out.tfevents.*"))
