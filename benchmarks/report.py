@@ -291,7 +291,9 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "Gaussian actor); SQL uses its constant temperature 0.1, DSPG its defaults (10 action samples, the authors' "
         "clip of the summed objective). Discrete: each algorithm's tuned zoo entry (rl_zoo3's `dqn.yml` and "
         "`qrdqn.yml`, the package's `sacd.yml` with 3-step returns on Acrobot and LunarLander, and `soft_dqn.yml`), "
-        "at the budget of the task.",
+        "at the budget of the task. Precision: SB3's SAC defaults ([256, 256], batch 256, one gradient step per env "
+        "step) with the zoo's learning rate 1e-3 on Pendulum-v1, SB3's SAC against MaxEntSAC with "
+        '`precision="bf16"` (MaxEntSAC at float32 computes SB3\'s SAC to 1e-5).',
         "",
         "Verdicts are written per variant once its part of the grid is complete (all tasks, all seeds); the runs are "
         "made in the order SB3 SAC, ERE and PER+ERE; the discrete grid; then SQL, Tsallis and DSPG.",

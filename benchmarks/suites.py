@@ -135,6 +135,23 @@ SUITES: dict[str, Suite] = {
         reference_label="rl-baselines3-zoo's DQN at its budget",
         parts=[["DQN", "QR-DQN", "SACD", "SoftDQN"]],
     ),
+    # issue 21: does mixed precision learn what float32 learns? SB3's SAC defaults ([256, 256], batch 256, one
+    # gradient step per env step, the zoo's learning rate 1e-3), the setting of docs/guide/performance.md's speed
+    # table. MaxEntSAC at float32 is SB3's SAC to 1e-5, so SB3's SAC is the float32 row.
+    "precision": Suite(
+        tasks={"Pendulum-v1": 20_000},
+        variants={
+            "SB3 SAC": Variant(SAC),
+            "MaxEntSAC bf16": Variant(MaxEntSAC, {"precision": "bf16"}),
+        },
+        seeds={"Pendulum-v1": [0, 1, 2, 3, 4]},
+        baseline="SB3 SAC",
+        # rl-baselines3-zoo benchmark.md, SAC, 20k steps
+        reference={"Pendulum-v1": -157.0},
+        reference_label="rl-baselines3-zoo's SAC at 20k steps",
+        common={"learning_rate": 1e-3},
+        parts=[["SB3 SAC", "MaxEntSAC bf16"]],
+    ),
 }
 
 #: published numbers shown beside ours (rl-baselines3-zoo benchmark.md): env -> algo -> (return, budget)
@@ -146,6 +163,7 @@ PUBLISHED: dict[str, dict[str, tuple[float, str]]] = {
     "CartPole-v1": {"DQN": (500.0, "50k"), "QR-DQN": (500.0, "50k")},
     "Acrobot-v1": {"DQN": (-76.6, "100k"), "QR-DQN": (-69.1, "100k")},
     "LunarLander-v3": {"DQN": (154.4, "100k, v2"), "QR-DQN": (70.2, "100k, v2")},
+    "Pendulum-v1": {"SAC": (-157.0, "20k"), "TD3": (-151.9, "20k")},
 }
 
 
