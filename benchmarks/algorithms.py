@@ -7,7 +7,7 @@ Variants: ``sb3_sac`` (SB3's SAC), ``maxent_sac``, ``maxent_sac_oac`` (``explora
 (``n_action_samples=4``) and ``sql`` (``ent_coef=0.1``, its default). All share SB3's SAC defaults except
 the ones below, which keep the particle methods affordable on a 2-core CPU: nets [64, 64], learning rate
 1e-3 and ``learning_starts=1000``. One process, single-threaded, seeds alternating over variants; each run
-ends with 10 deterministic evaluation episodes. Results go to ``<csv-dir>/results_<env><tag>.csv``.
+ends with 10 deterministic evaluation episodes. Results go to ``<out>/results_<env><tag>.csv``.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     parser.add_argument("--steps", type=int, default=10_000)
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
-    parser.add_argument("--csv-dir", type=Path, default=Path("docs/results/algorithms"))
+    parser.add_argument("--out", type=Path, default=Path("docs/results/algorithms"))
     parser.add_argument("--tag", default="", help="suffix of the CSV name, to keep the results of several calls")
     parser.add_argument("--table", type=Path, help="print the table of every CSV in this folder and stop")
     args = parser.parse_args(argv)
@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> None:
                 result = run_once(name, algo_class, env_id, hyperparams, seed)
                 results.append(result)
                 print(report(result), flush=True)
-                write_csv(results, args.csv_dir / f"results_{env_id}{args.tag}.csv")
+                write_csv(results, args.out / f"results_{env_id}{args.tag}.csv")
         print(summary_table(results))
 
 

@@ -56,7 +56,7 @@ def main() -> None:
     parser.add_argument("--envs", nargs="+", default=["CartPole-v1", "Acrobot-v1"])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--variants", nargs="+", default=[*VARIANTS, "sb3_sac"], choices=[*VARIANTS, "sb3_sac"])
-    parser.add_argument("-n", "--n-timesteps", type=int, default=None, help="override the budget of every env")
+    parser.add_argument("--steps", type=int, default=None, help="env steps per run (default: the budget of each env)")
     parser.add_argument("--out", type=Path, default=Path("docs/results/entropy_measures"))
     parser.add_argument("--table", action="store_true", help="only print the table of the CSVs in --out")
     args = parser.parse_args()
@@ -74,7 +74,7 @@ def main() -> None:
                 if variant == "sb3_sac" and discrete:
                     continue
                 hyperparams = load_hyperparams(algo, env_id)
-                hyperparams["n_timesteps"] = args.n_timesteps or BUDGETS.get(env_id, hyperparams["n_timesteps"])
+                hyperparams["n_timesteps"] = args.steps or BUDGETS.get(env_id, hyperparams["n_timesteps"])
                 if variant == "sb3_sac":
                     name, cls = "SB3 SAC", SAC
                 else:

@@ -56,7 +56,7 @@ def main() -> None:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--algos", nargs="+", default=["SACD", "DQN"], choices=["SACD", "SoftDQN", "DQN"])
     parser.add_argument("--out", type=Path, default=Path("docs/results/sacd_vs_dqn"))
-    parser.add_argument("-n", "--n-timesteps", type=int, default=None, help="override the budget of every env")
+    parser.add_argument("--steps", type=int, default=None, help="env steps per run (default: the budget of each env)")
     parser.add_argument("--eval-freq", type=int, default=5000, help="learning-curve evaluations (0: none)")
     parser.add_argument("--table", action="store_true", help="only print the table of the CSVs in --out")
     parser.add_argument("--plot", type=Path, help="only plot the learning curves of the CSVs in --out to this file")
@@ -79,7 +79,7 @@ def main() -> None:
                 if name not in args.algos:
                     continue
                 hyperparams = load_hyperparams(key, env_id, conf_file=config)
-                hyperparams["n_timesteps"] = args.n_timesteps or BUDGETS[env_id]
+                hyperparams["n_timesteps"] = args.steps or BUDGETS[env_id]
                 result = run_once(name, algo_class, env_id, hyperparams, seed, eval_freq=args.eval_freq)
                 results.append(result)
                 print(report(result), flush=True)

@@ -195,8 +195,8 @@ def learning(args: argparse.Namespace) -> None:
                 print(report(result), flush=True)
     print()
     print(summary_table(results))
-    if args.csv:
-        write_csv(results, args.csv)
+    if args.out:
+        write_csv(results, args.out)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -217,7 +217,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--updates", type=int, default=300, help="timed gradient steps alone (throughput)")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--eval-episodes", type=int, default=10)
-    parser.add_argument("--csv", type=Path, help="write the learning results to this CSV file")
+    parser.add_argument("--out", type=Path, help="write the learning results to this CSV file")
     args = parser.parse_args(argv)
     th.set_num_threads(args.threads)
     if args.sbx and "sbx_sac" not in args.variants:

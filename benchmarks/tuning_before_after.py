@@ -1,11 +1,11 @@
 """Returns before and after tuning: a config entry against its tuned export, same seeds, same budget.
 
     python -m benchmarks.tuning_before_after --algo maxent_sac --env ReacherBulletEnv-v0 \\
-        --tuned tuned_maxent_sac.yml --hyperparams learning_starts:1000 -n 10000 --seeds 0 1 2
+        --tuned tuned_maxent_sac.yml --hyperparams learning_starts:1000 --steps 10000 --seeds 0 1 2
 
 "before" is the entry of ``zoo_configs/<algo>.yml`` with ``--hyperparams`` applied (the entry the study
 started from), "after" the entry of ``--tuned`` (written by ``sb3-maxent export``). Both train for
-``-n`` steps at each seed, single-threaded, in this process, alternating; each run ends with 10
+``--steps`` steps at each seed, single-threaded, in this process, alternating; each run ends with 10
 deterministic evaluation episodes. Prints a markdown table.
 """
 
@@ -27,7 +27,7 @@ def main() -> None:
     parser.add_argument("--env", required=True)
     parser.add_argument("--tuned", type=Path, required=True, help="YAML file written by sb3-maxent export")
     parser.add_argument("--hyperparams", nargs="*", default=[], metavar="KEY:VALUE", help="applied to 'before'")
-    parser.add_argument("-n", "--n-timesteps", type=int, required=True)
+    parser.add_argument("--steps", type=int, required=True, help="env steps per run (the budget the study tuned for)")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--out", type=Path, default=Path("docs/results/tuning"))
     args = parser.parse_args()
@@ -38,7 +38,7 @@ def main() -> None:
     results: list[RunResult] = []
     for seed in args.seeds:
         for label, hyperparams in (("before tuning", before), ("after tuning", after)):
-            hyperparams = {**hyperparams, "n_timesteps": args.n_timesteps}
+            hyperparams = {**hyperparams, "n_timesteps": args.steps}
             result = run_once(f"{args.algo} {label}", algo_class(args.algo), args.env, hyperparams, seed)
             results.append(result)
             print(report(result), flush=True)
