@@ -85,3 +85,24 @@ def test_the_template_is_split_along_its_seams():
     assert not own & {"load", "set_parameters", "load_replay_buffer", "predict", "_setup_ensemble"}
     for model_class in (MaxEntSAC, SACD, SoftDQN, SQL, DSPG):
         assert model_class.load.__func__ is SafeLoadingMixin.load.__func__
+
+
+def test_distribution_checks_are_off_in_train_only():
+    """train() skips torch.distributions' argument checks (host syncs); acting keeps them, so NaN weights still
+    raise at the next action instead of acting silently."""
+    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", seed=0, **SMALL)
+    model.learn(40)
+    seen = []
+    original = model._gradient_step
+
+    def spy(*args, **kwargs):
+        seen.append(th.distributions.Distribution._validate_args)
+        return original(*args, **kwargs)
+
+    model._gradient_step = spy
+    model.train(gradient_steps=2, batch_size=8)
+    assert seen == [False, False] and th.distributions.Distribution._validate_args
+    with th.no_grad():
+        model.actor.mu.weight.fill_(float("nan"))
+    with pytest.raises(ValueError, match="constraint"):
+        model.predict(model.env.reset(), deterministic=False)

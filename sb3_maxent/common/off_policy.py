@@ -55,9 +55,9 @@ def distribution_validation(enabled: bool) -> Iterator[None]:
     """``torch.distributions``' argument checks on or off within the block (their previous default after it).
 
     The checks read a boolean back from the device for every distribution built and every ``log_prob`` taken:
-    six host syncs per SAC gradient step. :meth:`MaxEntOffPolicyAlgorithm.train` turns them off, as PyTorch's
-    LeanRL does; data collection and ``predict`` keep them, so a policy whose weights went NaN during an update
-    still raises SB3's ``ValueError`` at the next action it takes.
+    six host syncs per SAC gradient step. :meth:`MaxEntOffPolicyAlgorithm.train` turns them off (torch documents
+    them as a debugging aid that may be expensive); data collection and ``predict`` keep them, so a policy whose
+    weights went NaN during an update still raises SB3's ``ValueError`` at the next action it takes.
     """
     previous = th.distributions.Distribution._validate_args
     th.distributions.Distribution.set_default_validate_args(enabled)
