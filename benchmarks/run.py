@@ -18,7 +18,8 @@ skipped, so a benchmark stopped and started again, here or on another machine wi
 where it stopped and never repeats a finished run. A run in progress holds ``<csv>.claim``, so processes started
 side by side on one results folder share the plan instead of running the same run twice. Runs go part by part
 (the suite's ``parts``), then seed by seed, task by task: a benchmark cut short still holds whole seeds of the
-first comparisons.
+first comparisons. A run stopped midway leaves nothing, so to stop without losing work, create ``<out>/STOP``:
+every runner on that folder finishes the runs it has started and starts no other (delete the file to go on).
 """
 
 from __future__ import annotations
@@ -227,8 +228,14 @@ def claim(job: Job, out: Path) -> bool:
     return True
 
 
+#: A file of this name in the results folder makes every runner on it finish its current runs and start no other.
+STOP_FILE = "STOP"
+
+
 def _run_job_in_worker(args: tuple[Job, Path, int, int]) -> tuple[Job, str]:
     job, out, eval_freq, eval_episodes = args
+    if (out / STOP_FILE).exists():
+        return job, f"not started: {out / STOP_FILE} exists"
     if not claim(job, out):
         return job, "skipped: done or claimed by another process"
     try:

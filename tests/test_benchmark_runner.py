@@ -111,6 +111,14 @@ def test_a_claimed_run_is_left_to_its_process(tmp_path):
     assert run.claim(job, tmp_path)
 
 
+def test_a_stop_file_starts_no_new_run(tmp_path, capsys):
+    (tmp_path / run.STOP_FILE).touch()
+    argv = ["--suite", "discrete", "--envs", "CartPole-v1", "--variants", "SACD", "--seeds", "0", "--steps", "100"]
+    assert run.main([*argv, "--out", str(tmp_path)]) == 0
+    assert "not started" in capsys.readouterr().out
+    assert not list(tmp_path.rglob("*.csv")) and not list(tmp_path.rglob("*.claim"))
+
+
 @pytest.mark.parametrize("algo, variant", [("dspg", "DSPG"), ("sql", "SQL")])
 def test_the_zoo_entries_of_the_pybullet_tasks_are_the_benchmarks_settings(algo, variant):
     """``sb3-maxent train --algo dspg --env HopperBulletEnv-v0`` trains what the benchmark measured."""
