@@ -6,7 +6,7 @@ from stable_baselines3.common.callbacks import EvalCallback, StopTrainingOnRewar
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
-from sb3_maxent import DSPG, SACD, SQL
+from sb3_maxent import DSPG, SACD, SQL, EREReplayBuffer, MaxEntSAC, PrioritizedEREReplayBuffer
 from sb3_maxent.zoo.hyperparams import load_hyperparams
 
 
@@ -98,3 +98,27 @@ def test_learns_pendulum(algo, model_class, first_pass):
     callback = EvalCallback(eval_env, callback_on_new_best=stop, n_eval_episodes=10, eval_freq=2_500, verbose=0)
     model.learn(budget, callback=callback)
     assert callback.best_mean_reward >= -250, f"best mean return {callback.best_mean_reward} ({first_pass} expected)"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "variant",
+    [
+        dict(replay_buffer_class=EREReplayBuffer, replay_buffer_kwargs=dict(c_min=2500)),
+        dict(replay_buffer_class=PrioritizedEREReplayBuffer, replay_buffer_kwargs=dict(c_min=2500)),
+        dict(entropy="tsallis", entropic_index=2.0),
+        dict(precision="bf16"),
+    ],
+    ids=["ere", "per_ere", "tsallis_q2", "bf16"],
+)
+def test_maxent_sac_variant_solves_pendulum(variant):
+    """Each continuous variant of the benchmark learns: mean return >= -250 over 10 deterministic episodes within
+    15k steps on Pendulum-v1 (the zoo's learning rate 1e-3, nets [64, 64] to keep the check cheap), evaluated
+    every 2.5k steps."""
+    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", seed=0, learning_rate=1e-3, policy_kwargs=dict(net_arch=[64, 64]),
+                      **variant)  # fmt: skip
+    eval_env = Monitor(gym.make("Pendulum-v1"))
+    stop = StopTrainingOnRewardThreshold(reward_threshold=-250, verbose=0)
+    callback = EvalCallback(eval_env, callback_on_new_best=stop, n_eval_episodes=10, eval_freq=2_500, verbose=0)
+    model.learn(15_000, callback=callback)
+    assert callback.best_mean_reward >= -250, f"best {callback.best_mean_reward} after {model.num_timesteps} steps"
