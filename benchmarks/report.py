@@ -216,6 +216,59 @@ def aggregate(
     return "\n".join(lines), {"matrices": matrices, "points": points, "intervals": intervals, "names": names}
 
 
+def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[str, float]) -> str:
+    """A plain-words verdict per variant, written only once it and the baseline have every planned run.
+
+    The rule, the same for every variant: the probability of improvement over the baseline (rliable, 95%
+    stratified bootstrap CI) on the measure the variant's paper speaks of (:attr:`Variant.claim_measure`: the
+    final return, or the AUC for claims about learning faster). Its interval above 0.5: the variant is ahead;
+    below 0.5: behind; across 0.5: not told apart at this budget. The tasks on which it is ahead or behind are
+    those where its mean's 95% CI lies wholly above or below the baseline's.
+    """
+    from rliable import library as rly
+    from rliable import metrics
+
+    suite = SUITES[suite_name]
+    planned = {(t, s) for t in suite.tasks for s in suite.seeds[t]}
+    runs = [r for r in runs if r["suite"] == suite_name and r["n_timesteps"] == suite.tasks.get(r["env_id"])]
+    done: dict[str, set[tuple[str, int]]] = defaultdict(set)
+    for run in runs:
+        done[run["variant"]].add((run["env_id"], run["seed"]))
+    lines = []
+    for name in variant_names(suite, None):
+        variant = suite.variants[name]
+        if name == suite.baseline or not variant.claim:
+            continue
+        head = f"- **{name}**: the claim, {variant.claim}."
+        missing = len(planned - done[name]) + len(planned - done[suite.baseline])
+        if missing:
+            lines.append(f"{head} Verdict pending: {missing} planned runs of it and {suite.baseline} are not done.")
+            continue
+        key = variant.claim_measure
+        matrices, tasks, seeds = paired_matrix(runs, suite, [name, suite.baseline], random_scores, key=key)
+        point, interval = rly.get_interval_estimates(
+            {name: (matrices[name], matrices[suite.baseline])}, metrics.probability_of_improvement, reps=BOOTSTRAP_REPS
+        )
+        prob, (low, high) = float(np.ravel(point[name])[0]), np.ravel(interval[name])
+        word = "ahead of" if low > 0.5 else "behind" if high < 0.5 else "not told apart from"
+        ahead, behind = [], []
+        for task in tasks:
+            mine = _ci([r[key] for r in runs if r["variant"] == name and r["env_id"] == task])
+            base = _ci([r[key] for r in runs if r["variant"] == suite.baseline and r["env_id"] == task])
+            if mine[1] > base[2]:
+                ahead.append(task)
+            elif mine[2] < base[1]:
+                behind.append(task)
+        where = f" Ahead on {', '.join(ahead) or 'no task'}; behind on {', '.join(behind) or 'no task'}."
+        measure = "AUC" if key == "auc" else "final return"
+        lines.append(
+            f"{head} On the {measure}, {name} is **{word}** {suite.baseline} at this budget: "
+            f"P({name} > {suite.baseline}) = {prob:.2f} [{low:.2f}, {high:.2f}] over {len(tasks)} tasks and "
+            f"{len(seeds)} seeds.{where}"
+        )
+    return "\n".join(lines)
+
+
 def figures(runs: list[dict[str, Any]], suite_name: str, stats: dict[str, Any], folder: Path) -> list[Path]:
     """The rliable aggregate figure and performance profile, and the learning curves, as PNG files."""
     import matplotlib
@@ -295,8 +348,10 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "step) with the zoo's learning rate 1e-3 on Pendulum-v1, SB3's SAC against MaxEntSAC with "
         '`precision="bf16"` (MaxEntSAC at float32 computes SB3\'s SAC to 1e-5).',
         "",
-        "Verdicts are written per variant once its part of the grid is complete (all tasks, all seeds); the runs are "
-        "made in the order SB3 SAC, ERE and PER+ERE; the discrete grid; then SQL, Tsallis and DSPG.",
+        "Verdicts are written per variant once it and the baseline have every planned run (all tasks, all seeds), "
+        "by one rule: rliable's probability of improvement over the baseline, on the final return or, for claims "
+        "about learning faster, on the AUC; its 95% CI above 0.5 is ahead, below 0.5 behind, across 0.5 not told "
+        "apart. The runs are made in the order SB3 SAC, ERE and PER+ERE; then SQL, Tsallis and DSPG; then bf16.",
     ]
     for suite_name, suite in SUITES.items():
         suite_runs = [r for r in runs if r["suite"] == suite_name]
@@ -305,6 +360,7 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         if not suite_runs:
             continue
         text, stats = aggregate(suite_runs, suite_name, random_scores)
+        sections += ["", "### Verdicts", "", verdicts(suite_runs, suite_name, random_scores)]
         sections += ["", "### Aggregate", "", text]
         for path in figures(suite_runs, suite_name, stats, figures_folder):
             relative = Path("../_static/benchmark") / path.name

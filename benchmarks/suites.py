@@ -56,6 +56,10 @@ class Variant:
     kwargs: dict[str, Any] = field(default_factory=dict)
     #: or: (zoo key, YAML file or None for the package's zoo_configs) whose entry for the task is used
     zoo_entry: tuple[str, Path | None] | None = None
+    #: what its paper promises against the suite's baseline, and the measure that tests it ("final" return or "auc",
+    #: the mean of the learning curve, for claims about learning faster); the report's verdict reads them
+    claim: str = ""
+    claim_measure: str = "final"
 
     def hyperparams(self, env_id: str, common: dict[str, Any]) -> dict[str, Any]:
         """Constructor arguments for ``env_id`` (``n_timesteps`` and ``n_envs`` removed: the suite sets the budget)."""
@@ -91,14 +95,37 @@ SUITES: dict[str, Suite] = {
         },
         variants={
             "SB3 SAC": Variant(SAC),
-            "MaxEntSAC ERE": Variant(MaxEntSAC, {"replay_buffer_class": EREReplayBuffer}),
-            "MaxEntSAC PER+ERE": Variant(MaxEntSAC, {"replay_buffer_class": PrioritizedEREReplayBuffer}),
-            "MaxEntSAC Tsallis q=2": Variant(MaxEntSAC, {"entropy": "tsallis", "entropic_index": 2.0}),
-            "SQL": Variant(SQL, {"ent_coef": 0.1}),
-            "DSPG": Variant(DSPG, {}),
-            "DSPG + baseline": Variant(DSPG, {"baseline": True}),
+            "MaxEntSAC ERE": Variant(
+                MaxEntSAC,
+                {"replay_buffer_class": EREReplayBuffer},
+                claim="emphasizing recent experience learns faster than uniform replay (Wang & Ross 2019)",
+                claim_measure="auc",
+            ),
+            "MaxEntSAC PER+ERE": Variant(
+                MaxEntSAC,
+                {"replay_buffer_class": PrioritizedEREReplayBuffer},
+                claim="ERE with prioritized sampling learns faster still (Wang & Ross 2019)",
+                claim_measure="auc",
+            ),
+            "MaxEntSAC Tsallis q=2": Variant(
+                MaxEntSAC,
+                {"entropy": "tsallis", "entropic_index": 2.0},
+                claim="a Tsallis entropy (q = 2 here) can beat Shannon's SAC (Lee et al. 2020, TAC)",
+            ),
+            "SQL": Variant(
+                SQL,
+                {"ent_coef": 0.1},
+                claim="soft Q-learning with an amortised sampler learns as well as an actor-critic (Haarnoja et al. "
+                "2017 compare it with DDPG; SAC's paper later found SAC ahead of it)",
+            ),
+            "DSPG": Variant(DSPG, {}, claim="deep soft policy gradient matches or beats SAC (Shi et al. 2019)"),
+            "DSPG + baseline": Variant(
+                DSPG, {"baseline": True}, claim="DSPG with a state-value baseline (less variance) matches or beats SAC"
+            ),
             # issue 21: mixed precision must learn what float32 learns (MaxEntSAC at fp32 is SB3's SAC to 1e-5)
-            "MaxEntSAC bf16": Variant(MaxEntSAC, {"precision": "bf16"}),
+            "MaxEntSAC bf16": Variant(
+                MaxEntSAC, {"precision": "bf16"}, claim="bfloat16 mixed precision learns what float32 learns"
+            ),
         },
         seeds={
             env_id: [0, 1, 2, 3, 4]
@@ -125,8 +152,16 @@ SUITES: dict[str, Suite] = {
         variants={
             "DQN": Variant(DQN, zoo_entry=("dqn", RL_ZOO_HYPERPARAMS / "dqn.yml")),
             "QR-DQN": Variant(QRDQN, zoo_entry=("qrdqn", RL_ZOO_HYPERPARAMS / "qrdqn.yml")),
-            "SACD": Variant(SACD, zoo_entry=("sacd", None)),
-            "SoftDQN": Variant(SoftDQN, zoo_entry=("soft_dqn", None)),
+            "SACD": Variant(
+                SACD,
+                zoo_entry=("sacd", None),
+                claim="discrete SAC is competitive with DQN (Christodoulou 2019, on Atari at 100k steps)",
+            ),
+            "SoftDQN": Variant(
+                SoftDQN,
+                zoo_entry=("soft_dqn", None),
+                claim="soft Q-learning learns as well as DQN (Haarnoja et al. 2017)",
+            ),
         },
         seeds={"CartPole-v1": [0, 1, 2, 3, 4], "Acrobot-v1": [0, 1, 2, 3, 4], "LunarLander-v3": [0, 1, 2]},
         baseline="DQN",
@@ -142,7 +177,9 @@ SUITES: dict[str, Suite] = {
         tasks={"Pendulum-v1": 20_000},
         variants={
             "SB3 SAC": Variant(SAC),
-            "MaxEntSAC bf16": Variant(MaxEntSAC, {"precision": "bf16"}),
+            "MaxEntSAC bf16": Variant(
+                MaxEntSAC, {"precision": "bf16"}, claim="bfloat16 mixed precision learns what float32 learns"
+            ),
         },
         seeds={"Pendulum-v1": [0, 1, 2, 3, 4]},
         baseline="SB3 SAC",

@@ -99,6 +99,31 @@ def test_report_normalises_pairs_runs_and_aggregates_with_rliable(tmp_path):
     assert variant_names(suite, None)[0] == "DQN"
 
 
+def test_verdicts_follow_one_rule_and_wait_for_the_whole_grid(tmp_path):
+    suite = SUITES["discrete"]
+    random_scores = {"CartPole-v1": 20.0, "Acrobot-v1": -500.0, "LunarLander-v3": -180.0}
+    for env_id, seeds in suite.seeds.items():
+        for seed in seeds:
+            steps = suite.tasks[env_id]
+            low = random_scores[env_id]
+            _fake_run(tmp_path, "discrete", "DQN", env_id, seed, steps, [low, low + 10 + seed])
+            _fake_run(tmp_path, "discrete", "SACD", env_id, seed, steps, [low, low + 100 + seed])  # ahead on all
+            _fake_run(tmp_path, "discrete", "QR-DQN", env_id, seed, steps, [low, low + 10 + (seed * 7) % 5])
+    _fake_run(tmp_path, "discrete", "SoftDQN", "CartPole-v1", 0, 50_000, [20, 500])  # 12 of 13 runs missing
+    text = report.verdicts(report.read_runs(tmp_path), "discrete", random_scores)
+    sacd = next(line for line in text.splitlines() if line.startswith("- **SACD**"))
+    assert "**ahead of** DQN" in sacd and "P(SACD > DQN) = 1.00 [1.00, 1.00]" in sacd
+    assert "Ahead on CartPole-v1, Acrobot-v1, LunarLander-v3; behind on no task." in sacd
+    assert "- **SoftDQN**" in text and "Verdict pending: 12 planned runs" in text
+    assert "QR-DQN" not in text  # no claim of its own: rl_zoo3's tuned baseline variant
+    # the same returns in another seed order: the interval crosses 0.5
+    for seed in range(5):
+        _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", seed, 20_000, [-1200, -150 - 10 * seed])
+        _fake_run(tmp_path, "precision", "MaxEntSAC bf16", "Pendulum-v1", seed, 20_000, [-1200, -150 - 30 * seed % 50])
+    text = report.verdicts(report.read_runs(tmp_path), "precision", {"Pendulum-v1": -1200.0})
+    assert "**not told apart from** SB3 SAC" in text and "Ahead on no task; behind on no task." in text
+
+
 def test_a_claimed_run_is_left_to_its_process(tmp_path):
     job = run.Job("discrete", "SACD", "CartPole-v1", 0, 100)
     assert run.claim(job, tmp_path)
