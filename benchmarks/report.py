@@ -239,7 +239,7 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
         variant = suite.variants[name]
         if name == suite.baseline or not variant.claim:
             continue
-        head = f"- **{name}**: the claim, {variant.claim}."
+        head = f"- **{name}**. Claim: {variant.claim}."
         missing = len(planned - done[name]) + len(planned - done[suite.baseline])
         if missing:
             lines.append(f"{head} Verdict pending: {missing} planned runs of it and {suite.baseline} are not done.")
