@@ -98,3 +98,12 @@ def test_rl_zoo3_commands_import_in_the_installed_environment():
 
     for module in ("rl_zoo3.enjoy", "rl_zoo3.record_video", "rl_zoo3.cli", "rl_zoo3.train"):
         importlib.import_module(module)
+
+
+def test_precision_is_a_zoo_hyperparameter(tmp_path):
+    """``--hyperparams precision:bf16`` (or ``precision: bf16`` in a config) reaches the model and its saved file."""
+    hyperparams = [*TINY[1:], "precision:bf16"]
+    assert _train(tmp_path, "--hyperparams", *hyperparams) == 0
+    (path,) = tmp_path.glob("sacd/CartPole-v1_1/CartPole-v1.zip")
+    assert SACD.load(path).precision == "bf16"
+    assert _train(tmp_path, "--hyperparams", *TINY[1:], "precision:fp16") == 2  # a clear error, exit 2
