@@ -36,6 +36,12 @@ RANDOM_SCORES = DEFAULT_OUT / "random_scores.csv"
 PAGE = Path("docs/results/benchmark.md")
 FIGURES = Path("docs/_static/benchmark")
 BOOTSTRAP_REPS = 2000
+#: the bootstrap's seed: the page is the same each time it is built from the same CSVs
+BOOTSTRAP_SEED = 0
+
+
+def _rng() -> np.random.RandomState:
+    return np.random.RandomState(BOOTSTRAP_SEED)
 
 
 def read_runs(out: Path) -> list[dict[str, Any]]:
@@ -122,7 +128,9 @@ def _ci(values: list[float]) -> tuple[float, float, float]:
     scores = np.asarray(values, dtype=float).reshape(-1, 1)
     if len(values) < 2:
         return float(scores.mean()), float("nan"), float("nan")
-    point, interval = rly.get_interval_estimates({"x": scores}, metrics.aggregate_mean, reps=BOOTSTRAP_REPS)
+    point, interval = rly.get_interval_estimates(
+        {"x": scores}, metrics.aggregate_mean, reps=BOOTSTRAP_REPS, random_state=_rng()
+    )
     low, high = np.ravel(interval["x"])
     return float(np.ravel(point["x"])[0]), float(low), float(high)
 
@@ -185,10 +193,10 @@ def aggregate(
     def iqm_and_gap(scores: np.ndarray) -> np.ndarray:
         return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_optimality_gap(scores)])
 
-    points, intervals = rly.get_interval_estimates(matrices, iqm_and_gap, reps=BOOTSTRAP_REPS)
+    points, intervals = rly.get_interval_estimates(matrices, iqm_and_gap, reps=BOOTSTRAP_REPS, random_state=_rng())
     pairs = {name: (matrices[name], matrices[suite.baseline]) for name in names if name != suite.baseline}
     improvement, improvement_ci = rly.get_interval_estimates(
-        pairs, metrics.probability_of_improvement, reps=BOOTSTRAP_REPS
+        pairs, metrics.probability_of_improvement, reps=BOOTSTRAP_REPS, random_state=_rng()
     )
     lines = [
         f"Tasks: {', '.join(tasks)}; seeds {', '.join(map(str, seeds))} ({len(seeds)} per task, paired). "
@@ -247,7 +255,10 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
         key = variant.claim_measure
         matrices, tasks, seeds = paired_matrix(runs, suite, [name, suite.baseline], random_scores, key=key)
         point, interval = rly.get_interval_estimates(
-            {name: (matrices[name], matrices[suite.baseline])}, metrics.probability_of_improvement, reps=BOOTSTRAP_REPS
+            {name: (matrices[name], matrices[suite.baseline])},
+            metrics.probability_of_improvement,
+            reps=BOOTSTRAP_REPS,
+            random_state=_rng(),
         )
         prob, (low, high) = float(np.ravel(point[name])[0]), np.ravel(interval[name])
         word = "ahead of" if low > 0.5 else "behind" if high < 0.5 else "not told apart from"
@@ -263,8 +274,8 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
         measure = "AUC" if key == "auc" else "final return"
         lines.append(
             f"{head} On the {measure}, {name} is **{word}** {suite.baseline} at this budget: "
-            f"P({name} > {suite.baseline}) = {prob:.2f} [{low:.2f}, {high:.2f}] over {len(tasks)} tasks and "
-            f"{len(seeds)} seeds.{where}"
+            f"P({name} > {suite.baseline}) = {prob:.2f} [{low:.2f}, {high:.2f}] over {len(tasks)} "
+            f"task{'s' * (len(tasks) != 1)} and {len(seeds)} seeds.{where}"
         )
     return "\n".join(lines)
 
@@ -295,6 +306,7 @@ def figures(runs: list[dict[str, Any]], suite_name: str, stats: dict[str, Any], 
         fig.savefig(paths[-1], dpi=80, bbox_inches="tight")
         plt.close(fig)
         thresholds = np.linspace(0.0, 1.5, 61)
+        np.random.seed(BOOTSTRAP_SEED)  # the profile's bootstrap takes no generator
         distributions, distribution_cis = rly.create_performance_profile(stats["matrices"], thresholds)
         fig, ax = plt.subplots(figsize=(5, 3.2))
         plot_utils.plot_performance_profiles(
