@@ -120,6 +120,12 @@ def paired_matrix(
     return matrices, tasks, seeds
 
 
+def at_budget(runs: list[dict[str, Any]], suite_name: str) -> list[dict[str, Any]]:
+    """The suite's runs at the budget it plans for their task (a run at another budget is not compared)."""
+    suite = SUITES[suite_name]
+    return [r for r in runs if r["suite"] == suite_name and r["n_timesteps"] == suite.tasks.get(r["env_id"])]
+
+
 def _ci(values: list[float]) -> tuple[float, float, float]:
     """Mean and its 95% percentile-bootstrap interval over seeds (rliable's bootstrap on one task)."""
     from rliable import library as rly
@@ -185,8 +191,7 @@ def aggregate(
     names = [n for n in variant_names(suite, None) if n in present]
     if suite.baseline not in names or len(names) < 2:
         return "Not enough finished runs for an aggregate yet.", {}
-    suite_runs = [r for r in runs if r["suite"] == suite_name and r["n_timesteps"] == suite.tasks[r["env_id"]]]
-    matrices, tasks, seeds = paired_matrix(suite_runs, suite, names, random_scores)
+    matrices, tasks, seeds = paired_matrix(at_budget(runs, suite_name), suite, names, random_scores)
     if not tasks:
         return "No task has finished runs of every variant yet.", {}
 
@@ -238,7 +243,7 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
 
     suite = SUITES[suite_name]
     planned = {(t, s) for t in suite.tasks for s in suite.seeds[t]}
-    runs = [r for r in runs if r["suite"] == suite_name and r["n_timesteps"] == suite.tasks.get(r["env_id"])]
+    runs = at_budget(runs, suite_name)
     done: dict[str, set[tuple[str, int]]] = defaultdict(set)
     for run in runs:
         done[run["variant"]].add((run["env_id"], run["seed"]))

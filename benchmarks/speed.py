@@ -166,7 +166,7 @@ def profile(args: argparse.Namespace) -> None:
                 model.train(gradient_steps=args.updates, batch_size=model.batch_size)
             events = [e for e in prof.key_averages() if e.self_cpu_time_total > 0]
             total = sum(e.self_cpu_time_total for e in events)
-            products = [e for e in events if any(e.key.startswith(p) or p in e.key for p in PRODUCTS)]
+            products = [e for e in events if any(p in e.key for p in PRODUCTS)]
             share = sum(e.self_cpu_time_total for e in products) / total
             count = sum(e.count for e in products) / args.updates
             others = sorted((e for e in events if e not in products), key=lambda e: -e.self_cpu_time_total)[:5]
