@@ -25,8 +25,16 @@ Variants: ``sb3_sac`` (SB3's SAC), ``maxent_sac`` (the defaults: batched critics
 the actor loss, foreach target update, direct collection sampling, no host syncs or distribution checks in the
 update loop), ``maxent_sac_plain`` (SB3's critic and for-loop Adam: what the other levers give alone),
 ``maxent_sac_bf16`` (the defaults plus ``precision="bf16"``: autocast mixed precision), ``maxent_sac_medium``
-(the defaults plus ``matmul_precision="medium"``: bf16 float32 products only). Optionally ``sbx_sac`` when ``sbx``
-is installed (``--sbx``).
+(the defaults plus ``matmul_precision="medium"``: bf16 float32 products only), ``maxent_sac_graph`` and
+``maxent_sac_graph_bf16`` (the defaults, or bf16, plus ``cuda_graph=True``: each gradient step captured in a CUDA
+graph; on a CPU it runs uncaptured). Optionally ``sbx_sac`` when ``sbx`` is installed (``--sbx``).
+
+``--device cuda`` runs every variant on the GPU; the timings then wait for the device
+(``torch.cuda.synchronize``) and the wall-clock column is the one to read, since the CPU time of a process that
+waits for a GPU says little::
+
+    python -m benchmarks.speed throughput --device cuda --envs HalfCheetahBulletEnv-v0 Pendulum-v1 --repeats 5 \
+        --variants sb3_sac maxent_sac maxent_sac_graph maxent_sac_bf16 maxent_sac_graph_bf16
 """
 
 from __future__ import annotations
@@ -89,20 +97,38 @@ VARIANTS = {
     ),
     "maxent_sac_bf16": Variant("maxent_sac_bf16", _maxent(precision="bf16")),
     "maxent_sac_medium": Variant("maxent_sac_medium", _maxent(matmul_precision="medium")),
+    "maxent_sac_graph": Variant("maxent_sac_graph", _maxent(cuda_graph=True)),
+    "maxent_sac_graph_bf16": Variant("maxent_sac_graph_bf16", _maxent(cuda_graph=True, precision="bf16")),
     "sbx_sac": Variant("sbx_sac", _sbx),
 }
 
 
-def _timed_run(variant: Variant, env_id: str, seed: int, warmup: int, steps: int, updates: int) -> dict[str, float]:
+def _hyperparams(env_id: str, device: str) -> dict[str, object]:
+    return {**HYPERPARAMS.get(env_id, {}), "device": device}
+
+
+def _synchronize(model: BaseAlgorithm) -> None:
+    """Wait for the model's GPU, so that a timer read next has seen the work queued before."""
+    if model.device.type == "cuda":
+        th.cuda.synchronize(model.device)
+
+
+def _timed_run(
+    variant: Variant, env_id: str, seed: int, warmup: int, steps: int, updates: int, device: str = "cpu"
+) -> dict[str, float]:
     """Rates over ``steps`` env steps after ``warmup`` random ones, then of ``updates`` gradient steps of ``train``
     alone: per CPU second of this process (``env_cpu``, ``update_cpu``) and per wall-clock second (``env_wall``)."""
-    model = variant.make(env_id, seed, learning_starts=warmup, **HYPERPARAMS.get(env_id, {}))
+    model = variant.make(env_id, seed, learning_starts=warmup, **_hyperparams(env_id, device))
     model.learn(warmup + 1)  # random actions into the buffer, and one first gradient step (lazy allocations)
+    model.train(gradient_steps=5, batch_size=model.batch_size)  # cuda_graph=True: warm-up and capture, untimed
+    _synchronize(model)
     wall, cpu = time.perf_counter(), time.process_time()
     model.learn(steps, reset_num_timesteps=False)
+    _synchronize(model)
     rates = {"env_cpu": steps / (time.process_time() - cpu), "env_wall": steps / (time.perf_counter() - wall)}
     cpu = time.process_time()
     model.train(gradient_steps=updates, batch_size=model.batch_size)
+    _synchronize(model)
     rates["update_cpu"] = updates / (time.process_time() - cpu)
     return rates
 
@@ -121,7 +147,7 @@ def throughput(args: argparse.Namespace) -> None:
         runs: dict[str, list[dict[str, float]]] = {name: [] for name in names}
         for repeat in range(args.repeats):
             for name in names:
-                rates = _timed_run(VARIANTS[name], env_id, repeat, args.warmup, args.steps, args.updates)
+                rates = _timed_run(VARIANTS[name], env_id, repeat, args.warmup, args.steps, args.updates, args.device)
                 runs[name].append(rates)
                 print(
                     f"{env_id} {name} repeat={repeat}: {rates['env_cpu']:.1f} env-steps/cpu-s, "
@@ -159,7 +185,7 @@ def profile(args: argparse.Namespace) -> None:
         print("| variant | products' share of CPU time | products per update | top other operations (share) |")
         print("|---|---|---|---|")
         for name in args.variants:
-            model = VARIANTS[name].make(env_id, 0, learning_starts=args.warmup, **HYPERPARAMS.get(env_id, {}))
+            model = VARIANTS[name].make(env_id, 0, learning_starts=args.warmup, **_hyperparams(env_id, args.device))
             model.learn(args.warmup + 1)
             model.train(gradient_steps=3, batch_size=model.batch_size)
             with torch_profile(activities=[ProfilerActivity.CPU]) as prof:
@@ -181,7 +207,7 @@ def learning(args: argparse.Namespace) -> None:
         register_env_package(env_id)
         for seed in args.seeds:
             for name in names:
-                model = VARIANTS[name].make(env_id, seed, **HYPERPARAMS.get(env_id, {}))
+                model = VARIANTS[name].make(env_id, seed, **_hyperparams(env_id, args.device))
                 start = time.perf_counter()
                 model.learn(args.steps)
                 seconds = time.perf_counter() - start
@@ -211,6 +237,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--sbx", action="store_true", help="also run SBX's SAC (needs pip install sbx-rl)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument("--device", default="cpu", help="torch device of every variant: cpu (default) or cuda")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--warmup", type=int, default=1000, help="random steps before the timed ones")
     parser.add_argument("--steps", type=int, default=1000, help="timed env steps (throughput)/training steps")

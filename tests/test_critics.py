@@ -295,6 +295,31 @@ def test_bf16_weight_cache_changes_no_number(model_class, env_id, monkeypatch):
     assert th.equal(weights[0], weights[1])
 
 
+@pytest.mark.parametrize("model_class, env_id", ALL_MODELS)
+def test_every_optimizer_step_clears_the_autocast_cache(model_class, env_id):
+    """Each optimizer of a model empties autocast's weight cache when it steps, so a forward pass after the step,
+    in the same autocast context, reads the new weights and not the bf16 copy of the old ones."""
+    model = model_class("MlpPolicy", env_id, seed=0, buffer_size=100, policy_kwargs=dict(net_arch=[8]))
+    n_checked = 0
+    x = th.ones(3, 8)
+    for optimizer in model._optimizers():
+        params = [p for group in optimizer.param_groups for p in group["params"]]
+        weight = next((p for p in params if p.dim() == 2), None)
+        if weight is None:  # the temperature's: log alpha alone, no product reads it
+            continue
+        n_checked += 1
+        with th.autocast("cpu", dtype=th.bfloat16, cache_enabled=True):
+            th.nn.functional.linear(x[:, : weight.shape[1]], weight)  # caches weight's bf16 copy
+            for param in params:
+                param.grad = th.ones_like(param)
+            optimizer.step()
+            after_step = th.nn.functional.linear(x[:, : weight.shape[1]], weight)
+        with th.autocast("cpu", dtype=th.bfloat16, cache_enabled=False):
+            expected = th.nn.functional.linear(x[:, : weight.shape[1]], weight)
+        assert th.equal(after_step, expected), type(optimizer)
+    assert n_checked >= 1  # the actors' and the critics' (SoftDQN: its Q-network's)
+
+
 def test_bf16_on_a_cpu_without_it_warns_once_and_keeps_float32(monkeypatch):
     from sb3_maxent.common import precision
 

@@ -100,10 +100,12 @@ def test_rl_zoo3_commands_import_in_the_installed_environment():
         importlib.import_module(module)
 
 
-def test_precision_is_a_zoo_hyperparameter(tmp_path):
-    """``--hyperparams precision:bf16`` (or ``precision: bf16`` in a config) reaches the model and its saved file."""
-    hyperparams = [*TINY[1:], "precision:bf16"]
+def test_precision_and_cuda_graph_are_zoo_hyperparameters(tmp_path):
+    """``--hyperparams precision:bf16 cuda_graph:True`` (or the same keys in a config) reach the model and its
+    saved file."""
+    hyperparams = [*TINY[1:], "precision:bf16", "cuda_graph:True"]
     assert _train(tmp_path, "--hyperparams", *hyperparams) == 0
     (path,) = tmp_path.glob("sacd/CartPole-v1_1/CartPole-v1.zip")
-    assert SACD.load(path).precision == "bf16"
+    loaded = SACD.load(path)
+    assert loaded.precision == "bf16" and loaded.cuda_graph is True
     assert _train(tmp_path, "--hyperparams", *TINY[1:], "precision:fp16") == 2  # a clear error, exit 2

@@ -172,5 +172,4 @@ class PolicyEnsembleMixin:
         total.sum().backward()
         for actor in self.actors:
             actor.optimizer.step()
-        th.clear_autocast_cache()  # precision="bf16": no later pass reads the actors' old bf16 weights
         return total.detach().mean()

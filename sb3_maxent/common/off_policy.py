@@ -10,7 +10,7 @@ from __future__ import annotations
 import contextlib
 import warnings
 from collections import defaultdict
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -22,13 +22,23 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.type_aliases import MaybeCallback, ReplayBufferSamples
 from stable_baselines3.common.utils import get_parameters_by_name
 
-from sb3_maxent.common.buffers import PrioritizedReplayBufferSamples, ProgressAwareReplayBuffer
+from sb3_maxent.common.buffers import (
+    PrioritizedReplayBuffer,
+    PrioritizedReplayBufferSamples,
+    ProgressAwareReplayBuffer,
+)
 from sb3_maxent.common.ensembles import PolicyEnsembleMixin, check_ensemble
 from sb3_maxent.common.entropies import EntropyMeasure, make_entropy_measure
 from sb3_maxent.common.losses import critic_loss
 from sb3_maxent.common.model_loading import SafeLoadingMixin
-from sb3_maxent.common.precision import check_precision, float32_matmul_precision, mixed_precision
+from sb3_maxent.common.precision import (
+    check_precision,
+    clear_autocast_cache_after_steps,
+    float32_matmul_precision,
+    mixed_precision,
+)
 from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
+from sb3_maxent.common.step_graph import StepGraph, graph_is_stale, make_capturable, prepare_for_capture
 from sb3_maxent.common.target_updates import polyak_update_foreach
 from sb3_maxent.common.temperature import Temperature, check_ent_coef
 
@@ -67,6 +77,18 @@ def distribution_validation(enabled: bool) -> Iterator[None]:
         th.distributions.Distribution.set_default_validate_args(previous)
 
 
+def _check_capturable(buffer_class: Any, use_sde: bool) -> None:
+    """Refuse, with the reason, what a CUDA graph cannot replay (:mod:`sb3_maxent.common.step_graph`)."""
+    if isinstance(buffer_class, type) and issubclass(buffer_class, PrioritizedReplayBuffer):
+        raise ValueError(
+            f"cuda_graph=True cannot capture {buffer_class.__name__}: prioritized replay sends new priorities to "
+            "its sum tree on the host every gradient step. Use uniform replay or EREReplayBuffer, or cuda_graph=False."
+        )
+    if use_sde:
+        raise ValueError("cuda_graph=True cannot capture gSDE, which draws a new noise matrix every gradient step: "
+                         "use use_sde=False, or cuda_graph=False.")  # fmt: skip
+
+
 class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyAlgorithm):
     """SB3's ``OffPolicyAlgorithm`` with the maximum-entropy pieces every algorithm here shares.
 
@@ -103,6 +125,9 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         ``torch.set_float32_matmul_precision`` (``"highest"``, ``"high"``, ``"medium"``) used during the
         gradient steps only. ``"medium"`` lets float32 matrix products run in bfloat16 where the hardware has
         it (AMX CPUs, recent GPUs): faster, less precise; opt in (docs/guide/performance.md)
+    :param cuda_graph: capture each gradient step in a CUDA graph and replay it (:mod:`sb3_maxent.common.step_graph`):
+        fewer kernel launches on a GPU; default ``False``. Not with prioritized replay or gSDE. Without CUDA it
+        warns once and runs the same step uncaptured
     :param kwargs: everything else goes to SB3's ``OffPolicyAlgorithm``
     """
 
@@ -128,6 +153,7 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         ensemble_predict: str = "value",
         matmul_precision: str | None = None,
         precision: str = "fp32",
+        cuda_graph: bool = False,
         **kwargs: Any,
     ):
         check_ent_coef(ent_coef)
@@ -151,6 +177,8 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
                 f"n_steps={kwargs['n_steps']} cannot be combined with {buffer_class.__name__}: n-step returns need "
                 "SB3's NStepReplayBuffer. Use n_steps=1 with this buffer, or drop replay_buffer_class."
             )
+        if cuda_graph:
+            _check_capturable(buffer_class, kwargs.get("use_sde", False))
         # SB3 writes use_sde into policy_kwargs: copy it so that the caller's dict is left as it was
         kwargs["policy_kwargs"] = dict(kwargs.get("policy_kwargs") or {})
         if env is not None:
@@ -167,6 +195,7 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         self.n_policies, self.ensemble_predict = int(n_policies), ensemble_predict
         self.matmul_precision = matmul_precision
         self.precision = precision
+        self.cuda_graph = bool(cuda_graph)
         self._episode_members: np.ndarray | None = None
         self._collecting = False
 
@@ -193,6 +222,13 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         self._batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
         self._batch_norm_stats_target = get_parameters_by_name(self.critic_target, ["running_"])
         self._setup_temperature()
+        for optimizer in self._optimizers():
+            clear_autocast_cache_after_steps(optimizer)
+            if self.cuda_graph:
+                prepare_for_capture(optimizer)
+        self._step_graph: StepGraph | None = None
+        self._graph_inputs: dict[str, th.Tensor] = {}
+        self._graph_keys: list[str] = []
 
     def _n_step_buffer_is_set_up(self) -> bool:
         """Whether ``replay_buffer_class`` is SB3's ``NStepReplayBuffer`` with this model's ``n_steps`` and
@@ -242,7 +278,6 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         self.critic.optimizer.zero_grad()
         loss.backward()
         self.critic.optimizer.step()
-        th.clear_autocast_cache()  # precision="bf16": later passes in this step read the updated critics' weights
         return loss
 
     def _optimizers(self) -> list[th.optim.Optimizer]:
@@ -299,31 +334,22 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
             actor.set_training_mode(True)
         self._update_learning_rate(self._optimizers())
         progress_remaining = self._current_progress_remaining
+        # an annealed target moves between train() calls, not within one
+        target_entropy = self.temperature.target_entropy(progress_remaining)
+        graphed_step = self._graphed_step(progress_remaining, target_entropy) if self.cuda_graph else None
         # Per-step values stay tensors on the device; they are averaged and read once per train() call
         # (log_means), so the loop has no host sync (issue 21): only prioritized replay reads its TD errors.
         logs: dict[str, list[th.Tensor]] = defaultdict(list)
         for _ in range(gradient_steps):
             replay_data = self._sample_replay(batch_size)
-            # n-step buffers give gamma**k per sample (k < n at episode ends)
-            discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
-            # alpha of this step; a learned alpha is updated after the critic and actor steps
-            ent_coef = self.temperature.value(progress_remaining)
-            self._q_stats = None
-            # one autocast context per step (precision="bf16"): its cached bf16 weights never outlive the step, and
-            # _critic_step and _actors_step clear them after their optimizer steps
-            with mixed_precision(self.precision, self.device, cache_weights=True):
-                entropy, losses = self._gradient_step(replay_data, ent_coef, discounts)
-            for key, value in losses.items():
+            if graphed_step is None:
+                # alpha of this step; a learned alpha is updated after the critic and actor steps
+                ent_coef = self.temperature.value(progress_remaining)
+                values = self._step(replay_data, ent_coef, target_entropy)
+            else:
+                values = graphed_step(replay_data)
+            for key, value in values.items():
                 logs[key].append(value)
-            if self._q_stats is not None:
-                logs["q_mean"].append(self._q_stats[0])
-                logs["target_q_mean"].append(self._q_stats[1])
-            logs["ent_coef"].append(ent_coef)
-            if entropy is not None:  # None: the policy has no entropy estimate (SQL), alpha is not learned
-                logs["entropy"].append(entropy.mean())
-                loss_ent_coef = self.temperature.update(entropy, progress_remaining)
-                if loss_ent_coef is not None:
-                    logs["ent_coef_loss"].append(loss_ent_coef)
             self._n_updates += 1
             self._update_target_networks()
 
@@ -331,7 +357,72 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         for key, value in log_means(logs).items():
             self.logger.record(f"train/{key}", value)
         if self.LEARNABLE_TEMPERATURE:  # no target is logged where alpha is never learned
-            self.logger.record("train/target_entropy", self.temperature.target_entropy(progress_remaining))
+            self.logger.record("train/target_entropy", target_entropy)
+
+    def _step(
+        self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, target_entropy: float | th.Tensor
+    ) -> dict[str, th.Tensor]:
+        """One gradient step: the algorithm's :meth:`_gradient_step`, then alpha's; returns the values to log
+        (tensors on the device)."""
+        # n-step buffers give gamma**k per sample (k < n at episode ends)
+        discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
+        self._q_stats = None
+        # one autocast context per step (precision="bf16"): its cached bf16 weights never outlive the step, and
+        # every optimizer step clears them (clear_autocast_cache_after_steps, registered in _setup_model); a
+        # graph capture takes no cache
+        with mixed_precision(self.precision, self.device, cache_weights=not self.cuda_graph):
+            entropy, losses = self._gradient_step(replay_data, ent_coef, discounts)
+        values = dict(losses)
+        if self._q_stats is not None:
+            values["q_mean"], values["target_q_mean"] = self._q_stats
+        values["ent_coef"] = ent_coef
+        if entropy is not None:  # None: the policy has no entropy estimate (SQL), alpha is not learned
+            values["entropy"] = entropy.mean()
+            loss_ent_coef = self.temperature.update(entropy, target_entropy=target_entropy)
+            if loss_ent_coef is not None:
+                values["ent_coef_loss"] = loss_ent_coef
+        return values
+
+    def _graphed_step(
+        self, progress_remaining: float, target_entropy: float
+    ) -> Callable[[ReplayBufferSamples], dict[str, th.Tensor]]:
+        """The gradient step of ``cuda_graph=True``: :meth:`_captured_step` on static buffers, captured once and
+        replayed (:class:`~sb3_maxent.common.step_graph.StepGraph`). Alpha (when it is not learned) and the target
+        entropy of this call are copied into one-element buffers that the graph reads. The optimizers were made
+        capturable by :meth:`_update_learning_rate`, just before."""
+        if graph_is_stale(self._optimizers()):  # a loaded state: new optimizer tensors the old graph does not read
+            self._step_graph = None
+        if not self._graph_inputs:
+            zeros = {"ent_coef": (1,), "target": ()}
+            self._graph_inputs = {key: th.zeros(shape, device=self.device) for key, shape in zeros.items()}
+        if not self.temperature.learned:
+            self._graph_inputs["ent_coef"].copy_(self.temperature.value(progress_remaining))
+        self._graph_inputs["target"].fill_(target_entropy)
+
+        def step(replay_data: ReplayBufferSamples) -> dict[str, th.Tensor]:
+            if self._step_graph is None or not self._step_graph.fits(replay_data):
+                self._step_graph = StepGraph(self._captured_step, self.device)
+            stacked = self._step_graph(replay_data)  # first: the first call writes the keys
+            return dict(zip(self._graph_keys, stacked, strict=True))
+
+        return step
+
+    def _captured_step(self, replay_data: ReplayBufferSamples) -> th.Tensor:
+        """:meth:`_step` as a CUDA graph records it: inputs from static buffers, the logged values in one tensor."""
+        if self.temperature.learned:  # exp(log alpha) inside the graph, as the previous replay left log alpha
+            ent_coef = self.temperature.value(progress_remaining=1.0)  # a learned alpha reads no progress
+        else:
+            ent_coef = self._graph_inputs["ent_coef"]
+        values = self._step(replay_data, ent_coef, self._graph_inputs["target"])
+        self._graph_keys = list(values)
+        return th.stack([value.detach().reshape(()).float() for value in values.values()])
+
+    def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
+        """SB3's schedule; with ``cuda_graph=True`` its value is then filled into the tensors the graph reads."""
+        super()._update_learning_rate(optimizers)
+        if self.cuda_graph:
+            for optimizer in optimizers if isinstance(optimizers, list) else [optimizers]:
+                make_capturable(optimizer)
 
     def learn(
         self: SelfMaxEntAlgorithm,
@@ -357,6 +448,9 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         return [
             *super()._excluded_save_params(),
             "_q_stats",
+            "_step_graph",
+            "_graph_inputs",
+            "_graph_keys",
             "actor",
             "actors",
             "critic",

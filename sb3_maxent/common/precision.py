@@ -48,9 +48,21 @@ def mixed_precision(precision: str, device: th.device, cache_weights: bool = Fal
         return
     # autocast's weight cache keeps each weight's bf16 copy until the context ends, and an optimizer step in the
     # context does not invalidate it: a later forward pass would read the weights of before the step. A caller
-    # that caches calls torch.clear_autocast_cache() after each optimizer step (the training template does).
+    # that caches registers clear_autocast_cache_after_steps on its optimizers (the training template does).
     with th.autocast(device_type=device.type, dtype=th.bfloat16, cache_enabled=cache_weights):
         yield
+
+
+def clear_autocast_cache_after_steps(optimizer: th.optim.Optimizer) -> None:
+    """After every ``optimizer.step()``, empty autocast's cache of bf16 weight copies (once per optimizer).
+
+    Within one autocast context with ``cache_enabled=True`` a forward pass after the step would otherwise read
+    the bf16 copies of the weights of before it. A post-step hook covers every optimizer step of a gradient
+    step, those a subclass writes included; outside autocast the cache is empty and clearing it costs nothing.
+    """
+    if not getattr(optimizer, "_clears_autocast_cache", False):
+        optimizer.register_step_post_hook(lambda *_: th.clear_autocast_cache())
+        optimizer._clears_autocast_cache = True  # type: ignore[attr-defined]
 
 
 #: Accepted ``matmul_precision`` values: None leaves torch's global setting alone.

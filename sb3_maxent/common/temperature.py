@@ -24,7 +24,7 @@ import torch as th
 from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
 
 
-def ent_coef_loss(log_ent_coef: th.Tensor, entropy: th.Tensor, target_entropy: float) -> th.Tensor:
+def ent_coef_loss(log_ent_coef: th.Tensor, entropy: th.Tensor, target_entropy: float | th.Tensor) -> th.Tensor:
     """Temperature loss of automatic entropy adjustment (Haarnoja et al. 2019, arXiv 1812.05905, eq. 18).
 
     ``J(alpha) = E_s[alpha * (H(pi(.|s)) - target)]``, optimised in log space as SB3 does
@@ -118,17 +118,23 @@ class Temperature:
         """Target entropy at this point of training."""
         return self.target_schedule(progress_remaining)
 
-    def update(self, entropy: th.Tensor, progress_remaining: float) -> th.Tensor | None:
+    def update(
+        self, entropy: th.Tensor, progress_remaining: float = 1.0, target_entropy: float | th.Tensor | None = None
+    ) -> th.Tensor | None:
         """One Adam step on ``log_ent_coef`` (learned mode only).
 
         :param entropy: the policy's entropy per state on the current batch
         :param progress_remaining: SB3's progress (1 -> 0), to read an annealed target
+        :param target_entropy: the target itself, instead of reading it at ``progress_remaining``: the training
+            template reads it once per ``train()`` call, and a captured step reads it from a device buffer
         :return: the loss, detached (a tensor on the device: reading it is left to the caller, once per ``train()``),
             or ``None`` when alpha is not learned
         """
         if self.optimizer is None or self.log_ent_coef is None:
             return None
-        loss = ent_coef_loss(self.log_ent_coef, entropy, self.target_entropy(progress_remaining))
+        if target_entropy is None:
+            target_entropy = self.target_entropy(progress_remaining)
+        loss = ent_coef_loss(self.log_ent_coef, entropy, target_entropy)
         self.optimizer.zero_grad()
         loss.backward()
         self.optimizer.step()

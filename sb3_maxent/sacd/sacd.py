@@ -98,6 +98,8 @@ class SACD(MaxEntOffPolicyAlgorithm):
     :param ensemble_predict: ``predict`` rule of an ensemble: ``"value"`` (the critics choose the member per
         state) or ``"first"`` (member 0)
     :param precision: ``"fp32"`` (default) or ``"bf16"`` mixed precision for the gradient steps
+    :param cuda_graph: capture each gradient step in a CUDA graph (:mod:`sb3_maxent.common.step_graph`);
+        default ``False``
     :param matmul_precision: ``None`` (torch's setting) or ``"highest"``/``"high"``/``"medium"`` for the
         gradient steps; ``"medium"`` runs float32 matrix products in bfloat16 where the hardware has it (faster,
         less precise, opt-in: docs/guide/performance.md)
@@ -147,6 +149,7 @@ class SACD(MaxEntOffPolicyAlgorithm):
         ensemble_predict: str = "value",
         matmul_precision: str | None = None,
         precision: str = "fp32",
+        cuda_graph: bool = False,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -181,6 +184,7 @@ class SACD(MaxEntOffPolicyAlgorithm):
             ensemble_predict=ensemble_predict,
             matmul_precision=matmul_precision,
             precision=precision,
+            cuda_graph=cuda_graph,
             policy_kwargs=policy_kwargs,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,

@@ -54,6 +54,8 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
     :param target_update_interval: update the target network every this many environment steps (DQN's convention)
     :param max_grad_norm: the maximum value for gradient clipping
     :param precision: ``"fp32"`` (default) or ``"bf16"`` mixed precision for the gradient steps
+    :param cuda_graph: capture each gradient step in a CUDA graph (:mod:`sb3_maxent.common.step_graph`);
+        default ``False``
     :param stats_window_size: window size for the rollout logging, in episodes
     :param tensorboard_log: the log location for TensorBoard (if None, no logging)
     :param policy_kwargs: additional arguments for the policy on creation
@@ -97,6 +99,7 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
         target_update_interval: int = 10000,
         max_grad_norm: float = 10,
         precision: str = "fp32",
+        cuda_graph: bool = False,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -125,6 +128,7 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
             policy_kwargs=policy_kwargs,
             stats_window_size=stats_window_size,
             precision=precision,
+            cuda_graph=cuda_graph,
             tensorboard_log=tensorboard_log,
             verbose=verbose,
             device=device,

@@ -75,6 +75,8 @@ class SQL(MaxEntOffPolicyAlgorithm):
     :param kernel_update_ratio: fraction of the K particles that are updated (moved); the others are fixed
         (the authors' argument and default 0.5: ``int(K * ratio)`` updated, the rest fixed)
     :param precision: ``"fp32"`` (default) or ``"bf16"`` mixed precision for the gradient steps
+    :param cuda_graph: capture each gradient step in a CUDA graph (:mod:`sb3_maxent.common.step_graph`);
+        default ``False``
     :param matmul_precision: ``None`` or a ``torch.set_float32_matmul_precision`` value for the gradient steps
     :param stats_window_size: window size for the rollout logging, in episodes
     :param tensorboard_log: the log location for TensorBoard (if None, no logging)
@@ -124,6 +126,7 @@ class SQL(MaxEntOffPolicyAlgorithm):
         kernel_update_ratio: float = 0.5,
         matmul_precision: str | None = None,
         precision: str = "fp32",
+        cuda_graph: bool = False,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -161,6 +164,7 @@ class SQL(MaxEntOffPolicyAlgorithm):
             target_update_interval=target_update_interval,
             matmul_precision=matmul_precision,
             precision=precision,
+            cuda_graph=cuda_graph,
             policy_kwargs=policy_kwargs,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
