@@ -75,6 +75,7 @@ class StepGraph:
         self.step, self.device = step, th.device(device)
         self.batch: Any = None
         self.graph: Any = None
+        self.stream: Any = None
         self.outputs: th.Tensor | None = None
         self.n_calls = 0
         if self.device.type != "cuda":
@@ -101,18 +102,22 @@ class StepGraph:
         self.n_calls += 1
         if self.device.type != "cuda":
             return self.step(self.batch).clone()
+        if self.stream is None:
+            # one side stream for the warm-up and the capture: the library handles (cuBLAS) that warm-up creates
+            # belong to it, and are not created mid-capture (pytorch/pytorch#187745 did this for
+            # make_graphed_callables)
+            self.stream = th.cuda.Stream(self.device)
         if self.graph is None and self.n_calls <= WARMUP_STEPS:
-            stream = th.cuda.Stream(self.device)
-            stream.wait_stream(th.cuda.current_stream(self.device))
-            with th.cuda.stream(stream), warnings.catch_warnings():
+            self.stream.wait_stream(th.cuda.current_stream(self.device))
+            with th.cuda.stream(self.stream), warnings.catch_warnings():
                 # capturable optimizers warn when they step outside a capture, which is what warm-up is
                 warnings.filterwarnings("ignore", message=".*capturable=True.*")
                 values = self.step(self.batch)
-            th.cuda.current_stream(self.device).wait_stream(stream)
+            th.cuda.current_stream(self.device).wait_stream(self.stream)
             return values.clone()
         if self.graph is None:
             self.graph = th.cuda.CUDAGraph()
-            with th.cuda.graph(self.graph):
+            with th.cuda.graph(self.graph, stream=self.stream):
                 self.outputs = self.step(self.batch)
         self.graph.replay()
         return self.outputs.clone()  # type: ignore[union-attr]
