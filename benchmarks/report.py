@@ -120,6 +120,18 @@ def paired_matrix(
     return matrices, tasks, seeds
 
 
+def runs_of(runs: list[dict[str, Any]], suite_name: str) -> list[dict[str, Any]]:
+    """The suite's runs: its own, and those of its borrowed variants that the lending suite made (relabelled)."""
+    suite = SUITES[suite_name]
+    own = [r for r in runs if r["suite"] == suite_name]
+    lent = [
+        {**r, "suite": suite_name}
+        for r in runs
+        if r["suite"] != suite_name and suite.lender(r["variant"]) == r["suite"]
+    ]
+    return own + lent
+
+
 def at_budget(runs: list[dict[str, Any]], suite_name: str) -> list[dict[str, Any]]:
     """The suite's runs at the budget it plans for their task (a run at another budget is not compared)."""
     suite = SUITES[suite_name]
@@ -371,7 +383,7 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "apart. The runs are made in the order SB3 SAC, ERE and PER+ERE; then SQL, Tsallis and DSPG; then bf16.",
     ]
     for suite_name, suite in SUITES.items():
-        suite_runs = [r for r in runs if r["suite"] == suite_name]
+        suite_runs = runs_of(runs, suite_name)
         planned = sum(len(suite.seeds[t]) for t in suite.tasks) * len(suite.variants)
         sections += ["", f"## Suite `{suite_name}`", "", f"{len(suite_runs)} of {planned} planned runs are done."]
         if not suite_runs:

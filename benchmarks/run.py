@@ -20,6 +20,10 @@ side by side on one results folder share the plan instead of running the same ru
 (the suite's ``parts``), then seed by seed, task by task: a benchmark cut short still holds whole seeds of the
 first comparisons. A run stopped midway leaves nothing, so to stop without losing work, create ``<out>/STOP``:
 every runner on that folder finishes the runs it has started and starts no other (delete the file to go on).
+
+A suite may borrow a variant from another (``Suite.borrowed``): a tuned entry compared with the default that the
+main grid already runs. The borrowed variant's jobs are the lending suite's own, so each run is made once and its
+CSV serves both suites.
 """
 
 from __future__ import annotations
@@ -44,7 +48,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import KVWriter
 from stable_baselines3.common.monitor import Monitor
 
-from benchmarks.suites import SUITES, Suite, variant_names
+from benchmarks.suites import SUITES, Suite, check_borrowed, variant_names
 from sb3_maxent.envs import register_env_package
 
 DEFAULT_OUT = Path("docs/results/benchmark")
@@ -185,6 +189,7 @@ def plan(
 ):
     """Every job in run order: part by part, then seed by seed, task by task, variant by variant."""
     suite: Suite = SUITES[suite_name]
+    check_borrowed(suite)
     env_ids = envs or list(suite.tasks)
     unknown = sorted(set(env_ids) - set(suite.tasks))
     if unknown:
@@ -200,7 +205,8 @@ def plan(
                 if seeds is None and seed not in suite.seeds[env_id]:
                     continue
                 for name in part:
-                    jobs.append(Job(suite_name, name, env_id, seed, steps or suite.tasks[env_id]))
+                    owner = suite.lender(name) or suite_name  # a borrowed variant runs as its lender's job
+                    jobs.append(Job(owner, name, env_id, seed, steps or suite.tasks[env_id]))
     return jobs
 
 

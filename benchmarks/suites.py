@@ -83,6 +83,13 @@ class Suite:
     common: dict[str, Any] = field(default_factory=dict)
     #: the order the issue asks for: each part is a finished comparison before the next starts
     parts: list[list[str]] = field(default_factory=list)
+    #: variants whose runs belong to another suite (variant -> that suite), which holds the same Variant at the same
+    #: common settings and budgets: their jobs run as that suite's and their CSVs serve both, never run twice
+    borrowed: dict[str, str] = field(default_factory=dict)
+
+    def lender(self, name: str) -> str | None:
+        """The suite that runs (and owns the CSVs of) variant ``name``, or None when it is this suite's own."""
+        return self.borrowed.get(name)
 
 
 SUITES: dict[str, Suite] = {
@@ -202,6 +209,15 @@ PUBLISHED: dict[str, dict[str, tuple[float, str]]] = {
     "LunarLander-v3": {"DQN": (154.4, "100k, v2"), "QR-DQN": (70.2, "100k, v2")},
     "Pendulum-v1": {"SAC": (-157.0, "20k"), "TD3": (-151.9, "20k")},
 }
+
+
+def check_borrowed(suite: Suite) -> None:
+    """Raise a ``ValueError`` unless every borrowed variant is the lender's own, at the same settings and budgets."""
+    for name, lender_name in suite.borrowed.items():
+        lender = SUITES[lender_name]
+        same = lender.variants.get(name) is suite.variants[name] and lender.common == suite.common
+        if not same or any(lender.tasks.get(env_id) != steps for env_id, steps in suite.tasks.items()):
+            raise ValueError(f"variant {name!r} is borrowed from suite {lender_name!r} at other settings or budgets")
 
 
 def variant_names(suite: Suite, requested: list[str] | None) -> list[str]:

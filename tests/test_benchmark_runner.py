@@ -2,13 +2,15 @@
 
 import csv
 import os
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import torch as th
 
 from benchmarks import report, run
-from benchmarks.suites import SUITES, variant_names
+from benchmarks.suites import SUITES, Suite, Variant, variant_names
+from sb3_maxent import SACD
 
 th.set_num_threads(1)
 
@@ -122,6 +124,44 @@ def test_verdicts_follow_one_rule_and_wait_for_the_whole_grid(tmp_path):
         _fake_run(tmp_path, "precision", "MaxEntSAC bf16", "Pendulum-v1", seed, 20_000, [-1200, -150 - 30 * seed % 50])
     text = report.verdicts(report.read_runs(tmp_path), "precision", {"Pendulum-v1": -1200.0})
     assert "**not told apart from** SB3 SAC" in text and "Ahead on no task; behind on no task." in text
+
+
+def test_a_borrowed_variant_runs_once_and_serves_both_suites(tmp_path, monkeypatch):
+    """A suite that compares a variant with another suite's (a tuned entry against the default) borrows that
+    suite's runs: its jobs are the lender's, so a run is made once, and the report reads it for both."""
+    lender = SUITES["discrete"]
+    tuned = Variant(SACD, zoo_entry=("sacd", None), claim="the tuned entry beats the default")
+    borrower = Suite(
+        tasks={"CartPole-v1": 50_000},
+        variants={"SACD": lender.variants["SACD"], "SACD tuned": tuned},
+        seeds={"CartPole-v1": [0, 1]},
+        baseline="SACD",
+        reference=lender.reference,
+        reference_label=lender.reference_label,
+        parts=[["SACD", "SACD tuned"]],
+        borrowed={"SACD": "discrete"},
+    )
+    monkeypatch.setitem(SUITES, "tuning", borrower)
+    jobs = run.plan("tuning", None, None, None, None)
+    assert [(job.suite, job.variant, job.seed) for job in jobs] == [
+        ("discrete", "SACD", 0), ("tuning", "SACD tuned", 0), ("discrete", "SACD", 1), ("tuning", "SACD tuned", 1)
+    ]  # fmt: skip
+    assert jobs[0] in run.plan("discrete", None, None, None, None)  # the same job, the same CSV
+    for seed in (0, 1):
+        _fake_run(tmp_path, "discrete", "SACD", "CartPole-v1", seed, 50_000, [100, 300])
+        _fake_run(tmp_path, "tuning", "SACD tuned", "CartPole-v1", seed, 50_000, [100, 400 + seed])
+    runs = report.read_runs(tmp_path)
+    tuning = report.runs_of(runs, "tuning")
+    assert (
+        sorted((r["variant"], r["suite"]) for r in tuning) == [("SACD", "tuning")] * 2 + [("SACD tuned", "tuning")] * 2
+    )
+    assert len(report.runs_of(runs, "discrete")) == 2  # the lender's own
+    text, _ = report.aggregate(tuning, "tuning", {"CartPole-v1": 20.0})
+    assert "| SACD tuned |" in text and "1.00 [1.00, 1.00]" in text  # ahead on both seeds
+    # a borrowed variant must be the lender's at the same settings and budgets
+    monkeypatch.setitem(SUITES, "tuning", replace(borrower, tasks={"CartPole-v1": 20_000}))
+    with pytest.raises(ValueError, match="borrowed from suite 'discrete'"):
+        run.plan("tuning", None, None, None, None)
 
 
 def test_a_claimed_run_is_left_to_its_process(tmp_path):
