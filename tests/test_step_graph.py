@@ -194,3 +194,25 @@ def test_without_cuda_it_warns_once(monkeypatch):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         _ = step_graph.StepGraph(lambda batch: th.zeros(1), th.device("cpu"))
+
+
+@pytest.mark.skipif(not th.cuda.is_available(), reason="the capture needs a CUDA device")
+@pytest.mark.parametrize("model_class, env_id, kwargs", MODELS, ids=IDS)
+def test_on_cuda_the_captured_step_replays_what_the_plain_step_computes(model_class, env_id, kwargs):
+    """On a GPU: after the warm-up steps the step is captured and replayed, and the weights after 12 gradient
+    steps are those of the plain step, to float rounding (the random draws are the same: a replay reads the
+    generator's offset as the eager step would)."""
+    models = []
+    for cuda_graph in (False, True):
+        model = model_class("MlpPolicy", env_id, seed=0, device="cuda", cuda_graph=cuda_graph, **SMALL, **kwargs)
+        model.learn(40)
+        th.manual_seed(1)
+        th.cuda.manual_seed(1)
+        for _ in range(3):
+            model.train(gradient_steps=4, batch_size=8)
+        models.append(model)
+    plain, graphed = models
+    assert graphed._step_graph.graph is not None  # captured, not only warmed up
+    th.testing.assert_close(_parameters(graphed), _parameters(plain), rtol=1e-4, atol=1e-5)
+    for key in ("train/ent_coef", "train/actor_loss" if model_class is not SoftDQN else "train/loss"):
+        assert graphed.logger.name_to_value[key] == pytest.approx(plain.logger.name_to_value[key], rel=1e-3)
