@@ -60,9 +60,9 @@ def clear_autocast_cache_after_steps(optimizer: th.optim.Optimizer) -> None:
     the bf16 copies of the weights of before it. A post-step hook covers every optimizer step of a gradient
     step, those a subclass writes included; outside autocast the cache is empty and clearing it costs nothing.
     """
-    if not getattr(optimizer, "_clears_autocast_cache", False):
+    if not optimizer.__dict__.get("_clears_autocast_cache", False):
         optimizer.register_step_post_hook(lambda *_: th.clear_autocast_cache())
-        optimizer._clears_autocast_cache = True  # type: ignore[attr-defined]
+        optimizer.__dict__["_clears_autocast_cache"] = True
 
 
 #: Accepted ``matmul_precision`` values: None leaves torch's global setting alone.
