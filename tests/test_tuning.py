@@ -245,3 +245,43 @@ def test_export_keeps_activation_names_of_the_entry(tmp_path):
         [256, 256],
         [400, 300],
     )
+
+
+@pytest.mark.parametrize(
+    "n_evaluations, n_timesteps, n_envs, learning_starts, warmup",
+    [
+        (5, 50_000, 1, 10_000, 2),  # evaluation 1 is at learning_starts: the random policy
+        (5, 50_000, 1, 0, 1),  # rl_zoo3's n_evaluations // 3
+        (10, 50_000, 1, 10_000, 3),  # evaluations 1 and 2 before learning; rl_zoo3's 3 is as late
+        (20, 1_000_000, 1, 100, 6),
+        (5, 50_000, 4, 10_000, 2),  # 2500 calls of 4 envs between evaluations
+        (5, 50_000, 1, 60_000, 7),  # learning starts after the last evaluation: never pruned
+    ],
+)
+def test_the_median_pruner_waits_for_learning_to_start(n_evaluations, n_timesteps, n_envs, learning_starts, warmup):
+    from types import SimpleNamespace
+
+    from sb3_maxent.zoo.exp_manager import pruning_warmup
+
+    assert pruning_warmup(n_evaluations, n_timesteps, n_envs, learning_starts) == warmup
+    manager = SimpleNamespace(n_startup_trials=10, n_evaluations=n_evaluations, n_timesteps=n_timesteps,
+                              n_envs=n_envs, _hyperparams={"learning_starts": learning_starts})  # fmt: skip
+    pruner = MaxEntExperimentManager._create_pruner(manager, "median")
+    assert isinstance(pruner, optuna.pruners.MedianPruner) and pruner._n_warmup_steps == warmup
+    # optuna prunes at report k only from k = n_warmup_steps on
+    study = optuna.create_study(direction="maximize", pruner=pruner)
+    for value in (10.0, 20.0):  # two finished trials set the median
+        trial = study.ask()
+        for step in range(1, n_evaluations + 1):
+            trial.report(value, step)
+        study.tell(trial, value)
+    pruner = optuna.pruners.MedianPruner(n_startup_trials=0, n_warmup_steps=warmup)
+    study.pruner = pruner
+    trial = study.ask()
+    pruned_at = None
+    for step in range(1, n_evaluations + 1):
+        trial.report(0.0, step)  # below the median at every evaluation
+        if trial.should_prune():
+            pruned_at = step
+            break
+    assert pruned_at == (warmup if warmup <= n_evaluations else None)

@@ -42,6 +42,18 @@ class TrialDivergedError(RuntimeError):
     """A trial's training diverged (NaN or inf in the losses or actions): the trial fails, it is not pruned."""
 
 
+def pruning_warmup(n_evaluations: int, n_timesteps: int, n_envs: int, learning_starts: int) -> int:
+    """The median pruner's ``n_warmup_steps``: the first evaluation it may prune on is the later of rl_zoo3's
+    (``n_evaluations // 3``) and the first one made after ``learning_starts``.
+
+    Evaluation ``k`` (1, 2, ...) comes after ``k`` times rl_zoo3's ``int(n_timesteps / n_evaluations) // n_envs``
+    calls of ``n_envs`` steps each; optuna prunes at report ``k`` only when ``k >= n_warmup_steps``.
+    """
+    steps_between = max(int(n_timesteps / n_evaluations) // n_envs, 1) * n_envs
+    before_learning = learning_starts // steps_between  # evaluations at or before learning_starts
+    return max(n_evaluations // 3, before_learning + 1)
+
+
 class MaxEntExperimentManager(ExperimentManager):
     """:class:`rl_zoo3.exp_manager.ExperimentManager` for the package's algorithms.
 
@@ -130,6 +142,19 @@ class MaxEntExperimentManager(ExperimentManager):
         if eval_env:
             local_normalize_kwargs.update(norm_reward=False, training=False)
         return VecNormalize(env, **local_normalize_kwargs)
+
+    def _create_pruner(self, pruner_method: str) -> optuna.pruners.BasePruner:
+        """rl_zoo3's pruner, but the median pruner never prunes on an evaluation made before learning starts.
+
+        rl_zoo3 lets it prune from evaluation ``n_evaluations // 3`` on, whatever ``learning_starts`` is: with 5
+        evaluations of 50k steps and ``learning_starts`` 10k, the first evaluation is of the random policy, and
+        trials were pruned on that noise (docs/guide/zoo.md). See :func:`pruning_warmup`.
+        """
+        if pruner_method != "median":
+            return super()._create_pruner(pruner_method)
+        learning_starts = int(self._hyperparams.get("learning_starts", 0))
+        warmup = pruning_warmup(self.n_evaluations, self.n_timesteps, self.n_envs, learning_starts)
+        return optuna.pruners.MedianPruner(n_startup_trials=self.n_startup_trials, n_warmup_steps=warmup)
 
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
         # trials write no monitor files (they would fill a run folder per worker)
