@@ -74,6 +74,7 @@ class StepGraph:
     def __init__(self, step: Callable[[Any], th.Tensor], device: th.device) -> None:
         self.step, self.device = step, th.device(device)
         self.batch: Any = None
+        self.layout: Any = None  # the static buffers' shapes and dtypes, fixed once they are allocated
         self.graph: Any = None
         self.stream: Any = None
         self.outputs: th.Tensor | None = None
@@ -90,12 +91,13 @@ class StepGraph:
 
     def fits(self, batch: tuple) -> bool:
         """Whether ``batch`` has the layout of the static buffers (a new batch size needs a new graph)."""
-        return self.batch is not None and _layout(tuple(batch)) == _layout(tuple(self.batch))
+        return self.layout is not None and _layout(tuple(batch)) == self.layout
 
     def __call__(self, batch: tuple) -> th.Tensor:
         """One gradient step on ``batch``; returns its logged values in fresh memory (the graph's are reused)."""
         if self.batch is None:
             self.batch = type(batch)(*(_clone(field) for field in batch))
+            self.layout = _layout(tuple(self.batch))
         else:
             for buffer, field in zip(self.batch, batch, strict=True):
                 _copy_into(buffer, field)
