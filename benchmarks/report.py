@@ -121,13 +121,16 @@ def paired_matrix(
 
 
 def runs_of(runs: list[dict[str, Any]], suite_name: str) -> list[dict[str, Any]]:
-    """The suite's runs: its own, and those of its borrowed variants that the lending suite made (relabelled)."""
+    """The suite's runs: its own, and those of its borrowed variants that the lending suite made on this suite's tasks
+    at its budgets (relabelled)."""
     suite = SUITES[suite_name]
     own = [r for r in runs if r["suite"] == suite_name]
     lent = [
         {**r, "suite": suite_name}
         for r in runs
-        if r["suite"] != suite_name and suite.lender(r["variant"]) == r["suite"]
+        if r["suite"] != suite_name
+        and suite.lender(r["variant"]) == r["suite"]
+        and suite.tasks.get(r["env_id"]) == r["n_timesteps"]
     ]
     return own + lent
 
@@ -191,16 +194,36 @@ def task_tables(runs: list[dict[str, Any]], suite_name: str) -> str:
     return "\n\n".join(out)
 
 
+def comparisons(runs: list[dict[str, Any]], suite_name: str) -> list[list[str]]:
+    """The variants aggregated together: per part of the suite, its variants that have runs, after the baseline.
+
+    Each part is a finished comparison of its own (the plan runs them in turn), so a part whose runs cover only
+    some tasks so far never shrinks another part's aggregate to those tasks. A suite without parts is one.
+    """
+    suite = SUITES[suite_name]
+    present = {r["variant"] for r in runs if r["suite"] == suite_name}
+    parts = suite.parts or [variant_names(suite, None)]
+    groups = []
+    for part in parts:
+        names = [suite.baseline] + [n for n in part if n != suite.baseline and n in present]
+        if suite.baseline in present and len(names) > 1:
+            groups.append(names)
+    return groups
+
+
 def aggregate(
-    runs: list[dict[str, Any]], suite_name: str, random_scores: dict[str, float]
+    runs: list[dict[str, Any]], suite_name: str, random_scores: dict[str, float], names: list[str] | None = None
 ) -> tuple[str, dict[str, Any]]:
-    """IQM and optimality gap with 95% stratified bootstrap CIs, and P(variant > baseline), as markdown."""
+    """IQM and optimality gap with 95% stratified bootstrap CIs, and P(variant > baseline), as markdown.
+
+    Over ``names`` (default: every variant with runs), paired on the tasks and seeds that all of them finished.
+    """
     from rliable import library as rly
     from rliable import metrics
 
     suite = SUITES[suite_name]
     present = {r["variant"] for r in runs if r["suite"] == suite_name}
-    names = [n for n in variant_names(suite, None) if n in present]
+    names = [n for n in variant_names(suite, None) if n in present and (names is None or n in names)]
     if suite.baseline not in names or len(names) < 2:
         return "Not enough finished runs for an aggregate yet.", {}
     matrices, tasks, seeds = paired_matrix(at_budget(runs, suite_name), suite, names, random_scores)
@@ -297,16 +320,15 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
     return "\n".join(lines)
 
 
-def figures(runs: list[dict[str, Any]], suite_name: str, stats: dict[str, Any], folder: Path) -> list[Path]:
-    """The rliable aggregate figure and performance profile, and the learning curves, as PNG files."""
+def aggregate_figures(stats: dict[str, Any], stem: str, folder: Path) -> list[Path]:
+    """The rliable aggregate figure and performance profile of one comparison, as ``<stem>_aggregate.png`` and
+    ``<stem>_profile.png``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from rliable import library as rly
     from rliable import plot_utils
-
-    from benchmarks.common import plot_curves
 
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -319,7 +341,7 @@ def figures(runs: list[dict[str, Any]], suite_name: str, stats: dict[str, Any], 
             algorithms=names,
             xlabel="normalised score",
         )
-        paths.append(folder / f"{suite_name}_aggregate.png")
+        paths.append(folder / f"{stem}_aggregate.png")
         fig.savefig(paths[-1], dpi=80, bbox_inches="tight")
         plt.close(fig)
         thresholds = np.linspace(0.0, 1.5, 61)
@@ -335,9 +357,18 @@ def figures(runs: list[dict[str, Any]], suite_name: str, stats: dict[str, Any], 
             colors=dict(zip(names, plt.cm.tab10.colors, strict=False)),
         )
         ax.legend(names, fontsize=7)
-        paths.append(folder / f"{suite_name}_profile.png")
+        paths.append(folder / f"{stem}_profile.png")
         fig.savefig(paths[-1], dpi=80, bbox_inches="tight")
         plt.close(fig)
+    return paths
+
+
+def curve_figure(runs: list[dict[str, Any]], suite_name: str, folder: Path) -> list[Path]:
+    """The suite's learning curves, one panel per task, as ``<suite>_curves.png``."""
+    from benchmarks.common import plot_curves
+
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
     suite = SUITES[suite_name]
     panels: dict[str, dict[str, list[tuple[list[int], list[float]]]]] = {}
     for env_id in suite.tasks:
@@ -375,12 +406,16 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "`qrdqn.yml`, the package's `sacd.yml` with 3-step returns on Acrobot and LunarLander, and `soft_dqn.yml`), "
         "at the budget of the task. Precision: SB3's SAC defaults ([256, 256], batch 256, one gradient step per env "
         "step) with the zoo's learning rate 1e-3 on Pendulum-v1, SB3's SAC against MaxEntSAC with "
-        '`precision="bf16"` (MaxEntSAC at float32 computes SB3\'s SAC to 1e-5).',
+        '`precision="bf16"` (MaxEntSAC at float32 computes SB3\'s SAC to 1e-5). `precision_pybullet`: the same '
+        "comparison at the PyBullet setting, on HalfCheetah and Hopper; its runs are the `pybullet` suite's own "
+        "(borrowed, made once).",
         "",
         "Verdicts are written per variant once it and the baseline have every planned run (all tasks, all seeds), "
         "by one rule: rliable's probability of improvement over the baseline, on the final return or, for claims "
         "about learning faster, on the AUC; its 95% CI above 0.5 is ahead, below 0.5 behind, across 0.5 not told "
-        "apart. The runs are made in the order SB3 SAC, ERE and PER+ERE; then SQL, Tsallis and DSPG; then bf16.",
+        "apart. The runs are made in the order SB3 SAC, ERE and PER+ERE; then SQL, Tsallis and DSPG; then bf16. "
+        "A suite in parts has one aggregate per part (its variants and the baseline, paired on the tasks and seeds "
+        "they all finished), so that a part still under way does not narrow the others.",
     ]
     for suite_name, suite in SUITES.items():
         suite_runs = runs_of(runs, suite_name)
@@ -388,10 +423,18 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         sections += ["", f"## Suite `{suite_name}`", "", f"{len(suite_runs)} of {planned} planned runs are done."]
         if not suite_runs:
             continue
-        text, stats = aggregate(suite_runs, suite_name, random_scores)
         sections += ["", "### Verdicts", "", verdicts(suite_runs, suite_name, random_scores)]
-        sections += ["", "### Aggregate", "", text]
-        for path in figures(suite_runs, suite_name, stats, figures_folder):
+        groups = comparisons(suite_runs, suite_name)
+        paths = []
+        for number, names in enumerate(groups, start=1):
+            text, stats = aggregate(suite_runs, suite_name, random_scores, names)
+            stem = suite_name if len(suite.parts) <= 1 else f"{suite_name}_part{number}"
+            title = "Aggregate" if len(suite.parts) <= 1 else f"Aggregate, part {number}: {', '.join(names[1:])}"
+            sections += ["", f"### {title}", "", text]
+            paths += aggregate_figures(stats, stem, figures_folder)
+        if not groups:
+            sections += ["", "### Aggregate", "", "Not enough finished runs for an aggregate yet."]
+        for path in paths + curve_figure(suite_runs, suite_name, figures_folder):
             relative = Path("../_static/benchmark") / path.name
             sections += ["", f"![{path.stem}]({relative.as_posix()})"]
         sections += ["", "### Per task", "", task_tables(suite_runs, suite_name)]

@@ -198,6 +198,23 @@ SUITES: dict[str, Suite] = {
     ),
 }
 
+# issue 21 on PyBullet: does bf16 learn what float32 learns on two tasks, at 5 seeds? At the PyBullet suite's
+# setting, whose runs these are (borrowed: SB3 SAC's are part 1's, bf16's part 3's on these two tasks), so no run is
+# made twice; this suite's verdict waits for these two tasks only.
+SUITES["precision_pybullet"] = Suite(
+    tasks={env_id: SUITES["pybullet"].tasks[env_id] for env_id in ("HalfCheetahBulletEnv-v0", "HopperBulletEnv-v0")},
+    variants={name: SUITES["pybullet"].variants[name] for name in ("SB3 SAC", "MaxEntSAC bf16")},
+    seeds={env_id: [0, 1, 2, 3, 4] for env_id in ("HalfCheetahBulletEnv-v0", "HopperBulletEnv-v0")},
+    baseline="SB3 SAC",
+    reference={
+        env_id: SUITES["pybullet"].reference[env_id] for env_id in ("HalfCheetahBulletEnv-v0", "HopperBulletEnv-v0")
+    },
+    reference_label=SUITES["pybullet"].reference_label,
+    common=PYBULLET_COMMON,
+    parts=[["SB3 SAC", "MaxEntSAC bf16"]],
+    borrowed={"SB3 SAC": "pybullet", "MaxEntSAC bf16": "pybullet"},
+)
+
 #: published numbers shown beside ours (rl-baselines3-zoo benchmark.md): env -> algo -> (return, budget)
 PUBLISHED: dict[str, dict[str, tuple[float, str]]] = {
     "HalfCheetahBulletEnv-v0": {"SAC": (2792.2, "1M"), "TD3": (2821.6, "1M"), "TQC": (3675.3, "1M")},

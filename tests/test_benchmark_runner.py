@@ -164,6 +164,34 @@ def test_a_borrowed_variant_runs_once_and_serves_both_suites(tmp_path, monkeypat
         run.plan("tuning", None, None, None, None)
 
 
+def test_each_part_is_aggregated_apart_so_a_part_under_way_narrows_no_other(tmp_path):
+    """bf16 (part 3) has runs on two of the four PyBullet tasks: part 1's aggregate still pairs all four."""
+    suite = SUITES["pybullet"]
+    random_scores = dict.fromkeys(suite.tasks, 0.0)
+    for env_id in suite.tasks:
+        for seed in (0, 1, 2):
+            _fake_run(tmp_path, "pybullet", "SB3 SAC", env_id, seed, 100_000, [0, 100 + seed])
+            _fake_run(tmp_path, "pybullet", "MaxEntSAC ERE", env_id, seed, 100_000, [0, 200 + seed])
+    for env_id in ("HalfCheetahBulletEnv-v0", "HopperBulletEnv-v0"):
+        for seed in (0, 1, 2):
+            _fake_run(tmp_path, "pybullet", "MaxEntSAC bf16", env_id, seed, 100_000, [0, 100 + seed])
+    runs = report.read_runs(tmp_path)
+    groups = report.comparisons(runs, "pybullet")
+    assert groups == [["SB3 SAC", "MaxEntSAC ERE"], ["SB3 SAC", "MaxEntSAC bf16"]]  # part 2 has no run yet
+    first, _ = report.aggregate(runs, "pybullet", random_scores, groups[0])
+    assert first.startswith(f"Tasks: {', '.join(suite.tasks)}; seeds 0, 1, 2") and "bf16" not in first
+    third, _ = report.aggregate(runs, "pybullet", random_scores, groups[1])
+    assert third.startswith("Tasks: HalfCheetahBulletEnv-v0, HopperBulletEnv-v0;") and "ERE" not in third
+    # the same runs serve the two-task precision suite, which borrows both variants: its jobs are the pybullet
+    # suite's, and its verdict waits for those two tasks only (2 seeds of each are missing here)
+    jobs = run.plan("precision_pybullet", None, None, None, None)
+    assert len(jobs) == 20 and {job.suite for job in jobs} == {"pybullet"}
+    assert set(jobs) <= set(run.plan("pybullet", None, None, None, None))
+    borrowed = report.runs_of(runs, "precision_pybullet")
+    assert len(borrowed) == 12  # SB3 SAC's and bf16's runs on the two tasks; not SB3 SAC's on Walker2D and Ant
+    assert "Verdict pending: 8 planned runs" in report.verdicts(borrowed, "precision_pybullet", random_scores)
+
+
 def test_a_claimed_run_is_left_to_its_process(tmp_path):
     job = run.Job("discrete", "SACD", "CartPole-v1", 0, 100)
     assert run.claim(job, tmp_path)
