@@ -203,7 +203,14 @@ SUITES: dict[str, Suite] = {
 # made twice; this suite's verdict waits for these two tasks only.
 SUITES["precision_pybullet"] = Suite(
     tasks={env_id: SUITES["pybullet"].tasks[env_id] for env_id in ("HalfCheetahBulletEnv-v0", "HopperBulletEnv-v0")},
-    variants={name: SUITES["pybullet"].variants[name] for name in ("SB3 SAC", "MaxEntSAC bf16")},
+    variants={
+        **{name: SUITES["pybullet"].variants[name] for name in ("SB3 SAC", "MaxEntSAC bf16")},
+        # the float32 row of the same code: bf16 ran ahead of SB3's SAC on both tasks, and MaxEntSAC at float32 is
+        # SB3's SAC per update (to 1e-5) but had no learning run at this setting; this row tells which it is
+        "MaxEntSAC fp32": Variant(
+            MaxEntSAC, {}, claim="MaxEntSAC at float32 learns what SB3's SAC learns (it computes SB3's updates)"
+        ),
+    },
     seeds={env_id: [0, 1, 2, 3, 4] for env_id in ("HalfCheetahBulletEnv-v0", "HopperBulletEnv-v0")},
     baseline="SB3 SAC",
     reference={
@@ -211,7 +218,7 @@ SUITES["precision_pybullet"] = Suite(
     },
     reference_label=SUITES["pybullet"].reference_label,
     common=PYBULLET_COMMON,
-    parts=[["SB3 SAC", "MaxEntSAC bf16"]],
+    parts=[["SB3 SAC", "MaxEntSAC bf16", "MaxEntSAC fp32"]],
     borrowed={"SB3 SAC": "pybullet", "MaxEntSAC bf16": "pybullet"},
 )
 

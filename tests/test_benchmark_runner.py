@@ -185,8 +185,10 @@ def test_each_part_is_aggregated_apart_so_a_part_under_way_narrows_no_other(tmp_
     # the same runs serve the two-task precision suite, which borrows both variants: its jobs are the pybullet
     # suite's, and its verdict waits for those two tasks only (2 seeds of each are missing here)
     jobs = run.plan("precision_pybullet", None, None, None, None)
-    assert len(jobs) == 20 and {job.suite for job in jobs} == {"pybullet"}
-    assert set(jobs) <= set(run.plan("pybullet", None, None, None, None))
+    borrowed_jobs = [job for job in jobs if job.variant != "MaxEntSAC fp32"]
+    assert len(borrowed_jobs) == 20 and {job.suite for job in borrowed_jobs} == {"pybullet"}
+    assert set(borrowed_jobs) <= set(run.plan("pybullet", None, None, None, None))
+    assert {job.suite for job in jobs if job.variant == "MaxEntSAC fp32"} == {"precision_pybullet"}  # its own row
     borrowed = report.runs_of(runs, "precision_pybullet")
     assert len(borrowed) == 12  # SB3 SAC's and bf16's runs on the two tasks; not SB3 SAC's on Walker2D and Ant
     assert "Verdict pending: 8 planned runs" in report.verdicts(borrowed, "precision_pybullet", random_scores)
