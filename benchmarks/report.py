@@ -194,8 +194,9 @@ def task_tables(runs: list[dict[str, Any]], suite_name: str) -> str:
     return "\n\n".join(out)
 
 
-def comparisons(runs: list[dict[str, Any]], suite_name: str) -> list[list[str]]:
-    """The variants aggregated together: per part of the suite, its variants that have runs, after the baseline.
+def comparisons(runs: list[dict[str, Any]], suite_name: str) -> list[tuple[int, list[str]]]:
+    """The variants aggregated together: per part of the suite (its number from 1, and its variants that have runs,
+    after the baseline).
 
     Each part is a finished comparison of its own (the plan runs them in turn), so a part whose runs cover only
     some tasks so far never shrinks another part's aggregate to those tasks. A suite without parts is one.
@@ -204,10 +205,10 @@ def comparisons(runs: list[dict[str, Any]], suite_name: str) -> list[list[str]]:
     present = {r["variant"] for r in runs if r["suite"] == suite_name}
     parts = suite.parts or [variant_names(suite, None)]
     groups = []
-    for part in parts:
+    for number, part in enumerate(parts, start=1):
         names = [suite.baseline] + [n for n in part if n != suite.baseline and n in present]
         if suite.baseline in present and len(names) > 1:
-            groups.append(names)
+            groups.append((number, names))
     return groups
 
 
@@ -427,7 +428,7 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         sections += ["", "### Verdicts", "", verdicts(suite_runs, suite_name, random_scores)]
         groups = comparisons(suite_runs, suite_name)
         paths = []
-        for number, names in enumerate(groups, start=1):
+        for number, names in groups:
             text, stats = aggregate(suite_runs, suite_name, random_scores, names)
             stem = suite_name if len(suite.parts) <= 1 else f"{suite_name}_part{number}"
             title = "Aggregate" if len(suite.parts) <= 1 else f"Aggregate, part {number}: {', '.join(names[1:])}"

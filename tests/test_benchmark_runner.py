@@ -177,10 +177,10 @@ def test_each_part_is_aggregated_apart_so_a_part_under_way_narrows_no_other(tmp_
             _fake_run(tmp_path, "pybullet", "MaxEntSAC bf16", env_id, seed, 100_000, [0, 100 + seed])
     runs = report.read_runs(tmp_path)
     groups = report.comparisons(runs, "pybullet")
-    assert groups == [["SB3 SAC", "MaxEntSAC ERE"], ["SB3 SAC", "MaxEntSAC bf16"]]  # part 2 has no run yet
-    first, _ = report.aggregate(runs, "pybullet", random_scores, groups[0])
+    assert groups == [(1, ["SB3 SAC", "MaxEntSAC ERE"]), (3, ["SB3 SAC", "MaxEntSAC bf16"])]  # part 2: no run yet
+    first, _ = report.aggregate(runs, "pybullet", random_scores, groups[0][1])
     assert first.startswith(f"Tasks: {', '.join(suite.tasks)}; seeds 0, 1, 2") and "bf16" not in first
-    third, _ = report.aggregate(runs, "pybullet", random_scores, groups[1])
+    third, _ = report.aggregate(runs, "pybullet", random_scores, groups[1][1])
     assert third.startswith("Tasks: HalfCheetahBulletEnv-v0, HopperBulletEnv-v0;") and "ERE" not in third
     # the same runs serve the two-task precision suite, which borrows both variants: its jobs are the pybullet
     # suite's, and its verdict waits for those two tasks only (2 seeds of each are missing here)
