@@ -333,3 +333,29 @@ def test_bf16_on_a_cpu_without_it_warns_once_and_keeps_float32(monkeypatch):
     with pytest.warns(UserWarning, match="neither AMX nor AVX-512 BF16"):
         model.learn(30)
     assert seen and not any(seen)
+
+
+def test_bf16_policy_densities_are_computed_in_float32():
+    """Under bf16 autocast the actors' outputs are bfloat16, and CPU autocast runs tanh, exp, log and log_softmax in
+    their input's dtype. The densities that reach the losses are float32: a squashed action near the bound (here
+    u = 5, tanh(u) = 0.99991, which bfloat16 rounds to 1) keeps SB3's correction log(1 - a^2 + 1e-6) = -8.6 per
+    dimension, where a bfloat16 computation gives log(1e-6) = -13.8."""
+    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", precision="bf16", policy_kwargs=dict(net_arch=[8]), seed=0)
+    observations = th.zeros(4, 3)
+    saturated = (th.full((4, 1), 5.0), th.full((4, 1), -20.0), {})  # mean 5, std e^-20: u = 5 to 1e-8
+    model.actor.get_action_dist_params = lambda obs: tuple(
+        t.bfloat16() if isinstance(t, th.Tensor) else t for t in saturated
+    )
+    with th.autocast("cpu", dtype=th.bfloat16):
+        actions, log_prob, _ = model._sample_policy(observations, model.actor)
+    assert actions.dtype == log_prob.dtype == th.float32
+    gaussian = -0.5 * np.log(2 * np.pi) + 20.0  # N(u; 5, e^-20) at u = 5 (to 1e-8)
+    correction = np.log(1 - np.tanh(5.0) ** 2 + 1e-6)  # -8.61
+    assert log_prob.flatten() == pytest.approx(gaussian - correction, abs=1e-2)
+
+    dspg = DSPG("MlpPolicy", "Pendulum-v1", precision="bf16", policy_kwargs=dict(net_arch=[8]), seed=0)
+    sacd = SACD("MlpPolicy", "CartPole-v1", precision="bf16", policy_kwargs=dict(net_arch=[8]), seed=0)
+    with th.autocast("cpu", dtype=th.bfloat16):
+        dspg_actions, dspg_log_prob = dspg._sampled_log_prob(dspg.actor, observations)
+        probs, log_probs = sacd.actor.action_probs(th.zeros(4, 4))
+    assert dspg_actions.dtype == dspg_log_prob.dtype == probs.dtype == log_probs.dtype == th.float32

@@ -108,7 +108,8 @@ class DSPG(MaxEntSAC):
         :return: actions (M*B, D), copy j of the batch in rows ``j*B .. (j+1)*B``; ``log pi(a|s)`` as (M, B)
         """
         mean, log_std, _ = actor.get_action_dist_params(self._repeat(observations, self.n_action_samples))
-        distribution = actor.action_dist.proba_distribution(mean, log_std)
+        # the distribution in float32 also under bf16 autocast (see MaxEntSAC._sample_policy; a no-op at float32)
+        distribution = actor.action_dist.proba_distribution(mean.float(), log_std.float())
         with th.no_grad():
             gaussian_actions = distribution.distribution.sample()
         actions = th.tanh(gaussian_actions)

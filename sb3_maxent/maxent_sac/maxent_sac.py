@@ -440,7 +440,12 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm, SAC):
 
         Tsallis takes each dimension's log-density (:attr:`EntropyMeasure.per_dimension`, the authors' TAC code);
         the other measures the joint one."""
-        actions, log_prob = actor.action_log_prob(self._repeat(observations))
+        # SB3's Actor.action_log_prob, with the distribution in float32: under bf16 autocast the actor's outputs are
+        # bfloat16, and CPU autocast runs tanh, exp and log in the input's dtype; a squashed action near +-1 then
+        # rounds to 1, where SB3's correction log(1 - a^2 + 1e-6) is off by several nats (a no-op at float32)
+        mean, log_std, kwargs = actor.get_action_dist_params(self._repeat(observations))
+        kwargs = {key: value.float() for key, value in kwargs.items()}
+        actions, log_prob = actor.action_dist.log_prob_from_params(mean.float(), log_std.float(), **kwargs)
         log_prob = log_prob.reshape(self.n_entropy_samples, -1)  # (M, B)
         if not self.entropy_measure.per_dimension:
             return actions, log_prob, self.entropy_measure.sampled(log_prob).unsqueeze(-1)

@@ -79,7 +79,8 @@ class DiscreteActor(SafePolicyLoadMixin, BasePolicy):
         ``log_softmax`` keeps ``log pi`` finite where ``pi`` underflows to 0 (``log 0`` would be -inf
         and ``0 * -inf`` NaN in the losses).
         """
-        log_probs = th.log_softmax(self.logits(obs), dim=-1)
+        # in float32 also under bf16 autocast, which CPU autocast does not promote log_softmax to (no-op at float32)
+        log_probs = th.log_softmax(self.logits(obs).float(), dim=-1)
         return log_probs.exp(), log_probs
 
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
