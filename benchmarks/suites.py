@@ -205,8 +205,8 @@ SUITES["precision_pybullet"] = Suite(
     tasks={env_id: SUITES["pybullet"].tasks[env_id] for env_id in ("HalfCheetahBulletEnv-v0", "HopperBulletEnv-v0")},
     variants={
         **{name: SUITES["pybullet"].variants[name] for name in ("SB3 SAC", "MaxEntSAC bf16")},
-        # the float32 row of the same code: bf16 ran ahead of SB3's SAC on both tasks, and MaxEntSAC at float32 is
-        # SB3's SAC per update (to 1e-5) but had no learning run at this setting; this row tells which it is
+        # the float32 row of the same code, which isolates the precision: it showed that the bf16 runs' lead over
+        # SB3's SAC came from bf16 (a policy density computed in bfloat16, since fixed; docs/guide/performance.md)
         "MaxEntSAC fp32": Variant(
             MaxEntSAC, {}, claim="MaxEntSAC at float32 learns what SB3's SAC learns (it computes SB3's updates)"
         ),
