@@ -65,6 +65,7 @@ def read_runs(out: Path) -> list[dict[str, Any]]:
                 "final": float(last["return_mean"]),
                 "auc": float(np.mean([float(r["return_mean"]) for r in rows])),
                 "speed": float(last["env_steps_per_cpu_second"]),
+                "cpu": last.get("cpu") or "",  # runs written before the runner recorded it have none
             }
         )
     return runs
@@ -160,6 +161,15 @@ def _fmt(mean: float, low: float, high: float) -> str:
     return f"{mean:.1f}" if np.isnan(low) else f"{mean:.1f} [{low:.1f}, {high:.1f}]"
 
 
+def speed_note(runs: list[dict[str, Any]]) -> str:
+    """Which CPUs a table's runs ran on: env-steps per CPU second compare only runs on one kind of CPU."""
+    counts: dict[str, int] = {}
+    for run in runs:
+        counts[run["cpu"] or "a CPU not recorded"] = counts.get(run["cpu"] or "a CPU not recorded", 0) + 1
+    where = "; ".join(f"{count} on {cpu}" for cpu, count in sorted(counts.items(), key=lambda item: -item[1]))
+    return f"Runs: {where}. The speeds (median per variant, one torch thread) compare only runs on one kind of CPU."
+
+
 def task_tables(runs: list[dict[str, Any]], suite_name: str) -> str:
     suite = SUITES[suite_name]
     names = variant_names(suite, None)
@@ -182,6 +192,7 @@ def task_tables(runs: list[dict[str, Any]], suite_name: str) -> str:
                     f"| {_fmt(*_ci([r['final'] for r in group]))} | {_fmt(*_ci([r['auc'] for r in group]))} "
                     f"| {np.median([r['speed'] for r in group]):.0f} |"
                 )
+        rows += ["", speed_note(task_runs)]
         published = PUBLISHED.get(env_id, {})
         if published:
             rows += [
@@ -391,7 +402,9 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "`python -m benchmarks.run` writes (one per run; see its docstring for the protocol). Each run: 10 "
         "deterministic evaluation episodes every 5k steps on an environment seeded apart from training; the final "
         "return is the last evaluation, the AUC the mean of the curve. env-steps/s is per CPU second of training "
-        "(one torch thread, evaluations left out). Normalised score: (return - random) / (reference - random), "
+        "(one torch thread, evaluations left out); it compares only runs on one kind of CPU, so each task table says "
+        "which CPUs its runs ran on (each run records it; the earliest runs did not). Normalised score: "
+        "(return - random) / (reference - random), "
         "random = the uniform random policy's mean return over 100 episodes, reference = the zoo's published "
         "score. Aggregates: rliable's IQM and optimality gap with 95% stratified bootstrap CIs "
         f"({BOOTSTRAP_REPS} resamples) and the probability of improvement over the baseline.",
@@ -407,7 +420,9 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "`qrdqn.yml`, the package's `sacd.yml` with 3-step returns on Acrobot and LunarLander, and `soft_dqn.yml`), "
         "at the budget of the task. Precision: SB3's SAC defaults ([256, 256], batch 256, one gradient step per env "
         "step) with the zoo's learning rate 1e-3 on Pendulum-v1, SB3's SAC against MaxEntSAC with "
-        '`precision="bf16"` (MaxEntSAC at float32 computes SB3\'s SAC to 1e-5). `precision_pybullet`: the same '
+        '`precision="bf16"` (MaxEntSAC at float32 computes SB3\'s SAC to 1e-5); bf16 runs are made only where '
+        "bfloat16 has hardware (AMX or AVX-512 BF16, or a GPU), since elsewhere they would train in float32. "
+        "`precision_pybullet`: the same "
         "comparison at the PyBullet setting, on HalfCheetah and Hopper; its runs are the `pybullet` suite's own "
         "(borrowed, made once).",
         "",

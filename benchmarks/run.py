@@ -13,13 +13,16 @@ Each run trains from scratch with one torch thread and evaluates 10 deterministi
 every 5000 steps (``--eval-freq``) and at the end, on an environment of its own seeded ``10_000 + seed``. It
 writes ``<out>/<env>/<variant>/seed<k>_<steps>.csv`` when it ends (one row per evaluation: the return, the
 training CPU seconds so far and env-steps per CPU second, which leave the evaluations out, and the diagnostics
-the algorithm logged last: mean Q and target, entropy and its target, alpha, losses). A run whose CSV exists is
+the algorithm logged last: mean Q and target, entropy and its target, alpha, losses) and the CPU it ran on, since
+env-steps per CPU second compare only runs on one kind of CPU. A run whose CSV exists is
 skipped, so a benchmark stopped and started again, here or on another machine with the same ``--out``, resumes
 where it stopped and never repeats a finished run. A run in progress holds ``<csv>.claim``, so processes started
 side by side on one results folder share the plan instead of running the same run twice. Runs go part by part
 (the suite's ``parts``), then seed by seed, task by task: a benchmark cut short still holds whole seeds of the
 first comparisons. A run stopped midway leaves nothing, so to stop without losing work, create ``<out>/STOP``:
 every runner on that folder finishes the runs it has started and starts no other (delete the file to go on).
+A ``precision="bf16"`` variant is not started where bfloat16 has no hardware (a CPU without AMX or AVX-512 BF16):
+there it would train in float32 (:func:`sb3_maxent.common.precision.mixed_precision`) under the bf16 row's name.
 
 A suite may borrow a variant from another (``Suite.borrowed``): a tuned entry compared with the default that the
 main grid already runs. The borrowed variant's jobs are the lending suite's own, so each run is made once and its
@@ -32,6 +35,7 @@ import argparse
 import csv
 import multiprocessing
 import os
+import platform
 import re
 import socket
 import sys
@@ -47,8 +51,10 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import KVWriter
 from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.utils import get_device
 
 from benchmarks.suites import SUITES, Suite, check_borrowed, variant_names
+from sb3_maxent.common.precision import bf16_is_fast
 from sb3_maxent.envs import register_env_package
 
 DEFAULT_OUT = Path("docs/results/benchmark")
@@ -76,7 +82,20 @@ FIELDS = [
     "env_steps_per_cpu_second",
     "wall_seconds",
     *(key.split("/")[1] for key in DIAGNOSTICS),
+    "cpu",
 ]
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``'s first ``model name``, else :func:`platform.processor`)."""
+    try:
+        with open("/proc/cpuinfo") as file:
+            for line in file:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
 
 
 @dataclass(frozen=True)
@@ -151,8 +170,22 @@ class LearningCurve(BaseCallback):
         return True
 
 
+def not_runnable_here(job: Job) -> str | None:
+    """Why this machine must not make the run, or None: a bf16 variant where bfloat16 has no hardware would train
+    in float32 and be recorded as bf16."""
+    suite = SUITES[job.suite]
+    hyperparams = suite.variants[job.variant].hyperparams(job.env_id, suite.common)
+    device = get_device(hyperparams.get("device", "auto"))
+    if hyperparams.get("precision") == "bf16" and not bf16_is_fast(device):
+        return f"{cpu_model()} has neither AMX nor AVX-512 BF16, so a bf16 run would train in float32"
+    return None
+
+
 def run_job(job: Job, out: Path, eval_freq: int, eval_episodes: int) -> Path:
     """Train and evaluate one run; write its CSV atomically (a half-written run never counts as done)."""
+    reason = not_runnable_here(job)
+    if reason:
+        raise RuntimeError(f"not run: {reason}")
     th.set_num_threads(1)
     suite = SUITES[job.suite]
     register_env_package(job.env_id)
@@ -166,6 +199,7 @@ def run_job(job: Job, out: Path, eval_freq: int, eval_episodes: int) -> Path:
     path = job.path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    cpu = cpu_model()
     with open(tmp, "w", newline="") as file:
         writer = csv.DictWriter(file, fieldnames=FIELDS)
         writer.writeheader()
@@ -178,6 +212,7 @@ def run_job(job: Job, out: Path, eval_freq: int, eval_episodes: int) -> Path:
                     "seed": job.seed,
                     "n_timesteps": job.steps,
                     **row,
+                    "cpu": cpu,
                 }
             )
     os.replace(tmp, path)
@@ -242,6 +277,9 @@ def _run_job_in_worker(args: tuple[Job, Path, int, int]) -> tuple[Job, str]:
     job, out, eval_freq, eval_episodes = args
     if (out / STOP_FILE).exists():
         return job, f"not started: {out / STOP_FILE} exists"
+    reason = not_runnable_here(job)
+    if reason:
+        return job, f"not started: {reason}"
     if not claim(job, out):
         return job, "skipped: done or claimed by another process"
     try:

@@ -43,6 +43,7 @@ def test_a_run_writes_its_curve_and_a_finished_run_is_never_repeated(tmp_path, c
     assert [int(r["step"]) for r in rows] == [600, 1200]
     assert rows[-1]["variant"] == "SACD" and rows[-1]["seed"] == "3"
     assert float(rows[-1]["env_steps_per_cpu_second"]) > 0 and float(rows[-1]["cpu_seconds"]) > 0
+    assert rows[-1]["cpu"] == run.cpu_model() != ""  # speeds compare only runs on one kind of CPU
     # SACD has learned after 1000 steps: the diagnostics are in the last row
     for key in ("q_mean", "target_q_mean", "entropy", "target_entropy", "ent_coef"):
         assert np.isfinite(float(rows[-1][key])), key
@@ -54,7 +55,7 @@ def test_a_run_writes_its_curve_and_a_finished_run_is_never_repeated(tmp_path, c
     assert not list(tmp_path.rglob("*.tmp"))
 
 
-def _fake_run(folder, suite, variant, env_id, seed, steps, returns):
+def _fake_run(folder, suite, variant, env_id, seed, steps, returns, cpu=""):
     path = run.Job(suite, variant, env_id, seed, steps).path(folder)
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as file:
@@ -74,8 +75,33 @@ def _fake_run(folder, suite, variant, env_id, seed, steps, returns):
                     cpu_seconds=1,
                     env_steps_per_cpu_second=100,
                     wall_seconds=1,
+                    cpu=cpu,
                 )
             )
+
+
+def test_a_bf16_run_is_not_made_where_bfloat16_has_no_hardware(tmp_path, monkeypatch, capsys):
+    """Without AMX or AVX-512 BF16, precision="bf16" trains in float32 (it warns and goes on), so the runner would
+    record a float32 run under the bf16 row's name: it starts no such run, and a direct call refuses."""
+    monkeypatch.setattr(run, "bf16_is_fast", lambda device: False)
+    argv = ["--suite", "precision", "--seeds", "0", "--steps", "300", "--eval-freq", "300", "--eval-episodes", "1"]
+    assert run.main([*argv, "--out", str(tmp_path), "--variants", "MaxEntSAC bf16"]) == 0
+    out = capsys.readouterr().out
+    assert "MaxEntSAC bf16 seed 0: not started: " in out and "so a bf16 run would train in float32" in out
+    assert not list(tmp_path.rglob("*.csv")) and not list(tmp_path.rglob("*.claim"))
+    job = run.Job("precision", "MaxEntSAC bf16", "Pendulum-v1", 0, 300)
+    with pytest.raises(RuntimeError, match="neither AMX nor AVX-512 BF16"):
+        run.run_job(job, tmp_path, 300, 1)
+    assert run.not_runnable_here(run.Job("precision", "SB3 SAC", "Pendulum-v1", 0, 300)) is None
+
+
+def test_the_task_table_says_which_cpus_its_speeds_come_from(tmp_path):
+    _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 0, 20_000, [-1200, -150], cpu="Xeon")
+    _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 1, 20_000, [-1200, -150], cpu="EPYC")
+    _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 2, 20_000, [-1200, -150], cpu="EPYC")
+    _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 3, 20_000, [-1200, -150])
+    text = report.task_tables(report.read_runs(tmp_path), "precision")
+    assert "Runs: 2 on EPYC; 1 on Xeon; 1 on a CPU not recorded." in text
 
 
 def test_report_normalises_pairs_runs_and_aggregates_with_rliable(tmp_path):

@@ -359,3 +359,22 @@ def test_bf16_policy_densities_are_computed_in_float32():
         dspg_actions, dspg_log_prob = dspg._sampled_log_prob(dspg.actor, observations)
         probs, log_probs = sacd.actor.action_probs(th.zeros(4, 4))
     assert dspg_actions.dtype == dspg_log_prob.dtype == probs.dtype == log_probs.dtype == th.float32
+
+
+def test_bf16_sql_particles_are_squashed_in_float32():
+    """SQL's sampler ends in tanh, and SVGD's barrier log(1 - a^2 + 1e-6) reads its particles. Under bf16 autocast
+    the particles are float32: a pre-tanh output of 5 gives a = 0.99991 and a barrier of -8.6, where a bfloat16
+    tanh rounds a to 1 and gives log(1e-6) = -13.8."""
+    from sb3_maxent.common.svgd import squashed_log_target
+
+    model = SQL("MlpPolicy", "Pendulum-v1", precision="bf16", policy_kwargs=dict(net_arch=[8]), seed=0)
+    last = model.actor.net[-2]
+    with th.no_grad():
+        last.weight.zero_()
+        last.bias.fill_(5.0)
+    with th.autocast("cpu", dtype=th.bfloat16):
+        particles = model.actor.sample(th.zeros(4, 3), 6)
+        barrier = squashed_log_target(th.zeros(24), 1.0, particles.reshape(-1, 1))
+    assert particles.dtype == barrier.dtype == th.float32
+    assert particles.detach().flatten() == pytest.approx(np.tanh(5.0), abs=1e-6)
+    assert barrier.detach() == pytest.approx(np.log(1 - np.tanh(5.0) ** 2 + 1e-6), abs=1e-3)  # -8.61

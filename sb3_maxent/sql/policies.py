@@ -84,7 +84,10 @@ class SVGDSampler(SafePolicyLoadMixin, BasePolicy):
         shape = (batch, n_particles, self.noise_dim)
         noise = features.new_zeros(shape) if deterministic else th.randn(shape, device=features.device)
         inputs = th.cat([features.unsqueeze(1).expand(-1, n_particles, -1), noise], dim=-1)
-        return self.net(inputs)
+        # the net's last module (create_mlp's squash_output) is the tanh, applied here in float32: under bf16
+        # autocast the layers' output is bfloat16, which rounds a particle near the bound to exactly +-1 (0.999
+        # does), and SVGD's tanh barrier log(1 - a^2 + eps) and kernel read the particles (a no-op at float32)
+        return th.tanh(self.net[:-1](inputs).float())
 
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         return self.sample(obs, 1, deterministic).squeeze(1)
