@@ -13,6 +13,16 @@ def _single_thread():
 
 
 @pytest.fixture
+def bf16_anywhere(monkeypatch):
+    """``precision="bf16"`` under bfloat16 autocast on any CPU. Where a CPU has neither AMX nor AVX-512 BF16 the
+    package keeps float32 (bf16 is slower there), which would leave a bf16 test testing float32; torch emulates
+    bf16 there, slowly, with the same dtypes and rounding."""
+    from sb3_maxent.common import precision
+
+    monkeypatch.setattr(precision, "bf16_is_fast", lambda device: True)
+
+
+@pytest.fixture
 def postgres_url():
     """The PostgreSQL server CI starts (.ci/postgres.sh); skipped without one, failed where CI requires it."""
     url = os.environ.get("SB3_MAXENT_TEST_POSTGRES_URL")

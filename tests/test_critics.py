@@ -227,11 +227,9 @@ def test_matmul_precision_applies_during_training_only():
         (SQL, "Pendulum-v1"),
     ],
 )
-def test_bf16_mixed_precision_trains_and_stays_finite(model_class, env_id):
-    """precision="bf16": the gradient steps run under bfloat16 autocast (where the CPU has AMX or AVX-512 BF16),
-    with float32 weights; training stays finite and the weights move."""
-    from sb3_maxent.common.precision import bf16_is_fast
-
+def test_bf16_mixed_precision_trains_and_stays_finite(model_class, env_id, bf16_anywhere):
+    """precision="bf16": the gradient steps run under bfloat16 autocast, with float32 weights; training stays
+    finite and the weights move. (Where the CPU has no bf16 hardware, autocast is forced: bf16_anywhere.)"""
     model = model_class("MlpPolicy", env_id, precision="bf16", learning_starts=50, batch_size=32, seed=0,
                         buffer_size=500, policy_kwargs=dict(net_arch=[32]))  # fmt: skip
     seen = []
@@ -244,7 +242,7 @@ def test_bf16_mixed_precision_trains_and_stays_finite(model_class, env_id):
     model._gradient_step = spy
     before = {key: value.clone() for key, value in model.policy.state_dict().items()}
     model.learn(150)
-    assert seen and all(seen) == bf16_is_fast(model.device)  # autocast only where it is fast
+    assert seen and all(seen)
     after = model.policy.state_dict()
     assert all(value.dtype != th.bfloat16 for value in after.values())  # float32 master weights
     assert all(th.isfinite(value).all() for value in after.values() if value.is_floating_point())
@@ -255,7 +253,7 @@ def test_bf16_mixed_precision_trains_and_stays_finite(model_class, env_id):
         model_class("MlpPolicy", env_id, precision="fp16")
 
 
-def test_bf16_reads_the_updated_weights_in_every_gradient_step():
+def test_bf16_reads_the_updated_weights_in_every_gradient_step(bf16_anywhere):
     """Four gradient steps in one train() call equal four calls of one step: no forward pass under autocast reads
     a bfloat16 copy of a weight made before an optimizer step changed it (autocast's weight cache)."""
     weights = []
@@ -275,13 +273,11 @@ ALL_MODELS.append((SQL, "Pendulum-v1"))
 
 
 @pytest.mark.parametrize("model_class, env_id", ALL_MODELS)
-def test_bf16_weight_cache_changes_no_number(model_class, env_id, monkeypatch):
+def test_bf16_weight_cache_changes_no_number(model_class, env_id, monkeypatch, bf16_anywhere):
     """Within a gradient step a network read again after its optimizer step must not get a cached bf16 copy of
     its old weights: the per-step cache gives bitwise the weights that autocast without a cache gives."""
     from sb3_maxent.common import off_policy, precision
 
-    if not precision.bf16_is_fast(th.device("cpu")):
-        pytest.skip("no AMX or AVX-512 BF16: precision='bf16' keeps float32")
     weights = []
     original = precision.mixed_precision
     for cache in (True, False):

@@ -2,11 +2,13 @@
 
 import gymnasium as gym
 import pytest
+import torch as th
 from stable_baselines3.common.callbacks import EvalCallback, StopTrainingOnRewardThreshold
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
 from sb3_maxent import DSPG, SACD, SQL, EREReplayBuffer, MaxEntSAC, PrioritizedEREReplayBuffer
+from sb3_maxent.common.precision import bf16_is_fast
 from sb3_maxent.zoo.hyperparams import load_hyperparams
 
 
@@ -115,6 +117,9 @@ def test_maxent_sac_variant_solves_pendulum(variant):
     """Each continuous variant of the benchmark learns: mean return >= -250 over 10 deterministic episodes within
     15k steps on Pendulum-v1 (the zoo's learning rate 1e-3, nets [64, 64] to keep the check cheap), evaluated
     every 2.5k steps."""
+    if variant.get("precision") == "bf16" and not bf16_is_fast(th.device("cpu")):
+        # bf16 would train in float32 here (the other checks cover it); forced, emulated bf16 runs 3.5x slower
+        pytest.skip("this CPU has neither AMX nor AVX-512 BF16, where precision='bf16' trains in float32")
     model = MaxEntSAC("MlpPolicy", "Pendulum-v1", seed=0, learning_rate=1e-3, policy_kwargs=dict(net_arch=[64, 64]),
                       **variant)  # fmt: skip
     eval_env = Monitor(gym.make("Pendulum-v1"))

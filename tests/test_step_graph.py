@@ -49,8 +49,10 @@ def _parameters(model):
 
 
 @pytest.mark.parametrize("model_class, env_id, kwargs", MODELS, ids=IDS)
-def test_the_static_step_computes_what_the_plain_step_computes(model_class, env_id, kwargs):
+def test_the_static_step_computes_what_the_plain_step_computes(model_class, env_id, kwargs, request):
     """Same seed, same draws: the weights and the logged values after 12 gradient steps in 3 train() calls."""
+    if kwargs.get("precision") == "bf16":
+        request.getfixturevalue("bf16_anywhere")  # under autocast on any CPU
     plain = _trained(model_class, env_id, kwargs, cuda_graph=False)
     graphed = _trained(model_class, env_id, kwargs, cuda_graph=True)
     th.testing.assert_close(_parameters(graphed), _parameters(plain), rtol=1e-6, atol=1e-7)
