@@ -41,6 +41,13 @@ BOOTSTRAP_SEED = 0
 
 
 def _rng() -> np.random.RandomState:
+    """A fresh generator for one bootstrap, and numpy's global one reseeded.
+
+    rliable's ``StratifiedBootstrap.update_indices`` draws its resamples from ``np.random`` and ignores the
+    ``random_state`` it is given (rliable 1.2), so without the reseed one set of runs got a different interval
+    on each table it appears in.
+    """
+    np.random.seed(BOOTSTRAP_SEED)
     return np.random.RandomState(BOOTSTRAP_SEED)
 
 

@@ -104,6 +104,16 @@ def test_the_task_table_says_which_cpus_its_speeds_come_from(tmp_path):
     assert "Runs: 2 on EPYC; 1 on Xeon; 1 on a CPU not recorded." in text
 
 
+def test_one_set_of_runs_gets_one_interval_wherever_it_is_shown():
+    # rliable's stratified bootstrap draws from numpy's global generator, not the one it is given: the same
+    # five runs read 662.7 and 660.1 as their lower bound on two tables of one page before the reseed
+    finals = [699.5, 812.4, 684.2, 808.8, 622.9]
+    first = report._ci(finals)
+    np.random.random(17)  # whatever ran in between
+    assert report._ci(finals) == first
+    assert first[0] == pytest.approx(725.56) and first[1] < first[0] < first[2]
+
+
 def test_report_normalises_pairs_runs_and_aggregates_with_rliable(tmp_path):
     suite = SUITES["discrete"]
     random_scores = {"CartPole-v1": 20.0, "Acrobot-v1": -500.0, "LunarLander-v3": -180.0}
