@@ -177,6 +177,17 @@ def speed_note(runs: list[dict[str, Any]]) -> str:
     return f"Runs: {where}. The speeds (median per variant, one torch thread) compare only runs on one kind of CPU."
 
 
+def speed_cell(group: list[dict[str, Any]]) -> str:
+    """A variant's median env-steps per CPU second, apart for each kind of CPU its runs ran on (runs on two kinds
+    of CPU have no one median: a slower CPU's runs would read as a slower algorithm)."""
+    by_cpu: dict[str, list[float]] = {}
+    for run in group:
+        by_cpu.setdefault(run["cpu"] or "CPU not recorded", []).append(run["speed"])
+    if len(by_cpu) == 1:
+        return f"{np.median(next(iter(by_cpu.values()))):.0f}"
+    return "; ".join(f"{np.median(speeds):.0f} ({cpu}, {len(speeds)})" for cpu, speeds in sorted(by_cpu.items()))
+
+
 def task_tables(runs: list[dict[str, Any]], suite_name: str) -> str:
     suite = SUITES[suite_name]
     names = variant_names(suite, None)
@@ -197,7 +208,7 @@ def task_tables(runs: list[dict[str, Any]], suite_name: str) -> str:
                 rows.append(
                     f"| {name} | {', '.join(str(r['seed']) for r in group)} "
                     f"| {_fmt(*_ci([r['final'] for r in group]))} | {_fmt(*_ci([r['auc'] for r in group]))} "
-                    f"| {np.median([r['speed'] for r in group]):.0f} |"
+                    f"| {speed_cell(group)} |"
                 )
         rows += ["", speed_note(task_runs)]
         published = PUBLISHED.get(env_id, {})

@@ -55,7 +55,7 @@ def test_a_run_writes_its_curve_and_a_finished_run_is_never_repeated(tmp_path, c
     assert not list(tmp_path.rglob("*.tmp"))
 
 
-def _fake_run(folder, suite, variant, env_id, seed, steps, returns, cpu=""):
+def _fake_run(folder, suite, variant, env_id, seed, steps, returns, cpu="", speed=100):
     path = run.Job(suite, variant, env_id, seed, steps).path(folder)
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as file:
@@ -73,7 +73,7 @@ def _fake_run(folder, suite, variant, env_id, seed, steps, returns, cpu=""):
                     return_mean=value,
                     return_std=0,
                     cpu_seconds=1,
-                    env_steps_per_cpu_second=100,
+                    env_steps_per_cpu_second=speed,
                     wall_seconds=1,
                     cpu=cpu,
                 )
@@ -96,12 +96,14 @@ def test_a_bf16_run_is_not_made_where_bfloat16_has_no_hardware(tmp_path, monkeyp
 
 
 def test_the_task_table_says_which_cpus_its_speeds_come_from(tmp_path):
-    _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 0, 20_000, [-1200, -150], cpu="Xeon")
-    _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 1, 20_000, [-1200, -150], cpu="EPYC")
-    _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 2, 20_000, [-1200, -150], cpu="EPYC")
-    _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 3, 20_000, [-1200, -150])
+    _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 0, 20_000, [-1200, -150], cpu="Xeon", speed=200)
+    _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 1, 20_000, [-1200, -150], cpu="EPYC", speed=90)
+    _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 2, 20_000, [-1200, -150], cpu="EPYC", speed=110)
+    _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 3, 20_000, [-1200, -150], speed=150)
     text = report.task_tables(report.read_runs(tmp_path), "precision")
     assert "Runs: 2 on EPYC; 1 on Xeon; 1 on a CPU not recorded." in text
+    # the speed column keeps each kind of CPU apart: no median mixes a slow CPU's runs with a fast one's
+    assert "| 150 (CPU not recorded, 1); 100 (EPYC, 2); 200 (Xeon, 1) |" in text
 
 
 def test_one_set_of_runs_gets_one_interval_wherever_it_is_shown():
