@@ -91,7 +91,9 @@ class _ForbiddenOps(TorchDispatchMode):
 
 
 @pytest.mark.parametrize("model_class, env_id, kwargs", MODELS, ids=IDS)
-def test_the_captured_step_has_no_host_sync_and_no_host_data(model_class, env_id, kwargs, monkeypatch):
+def test_the_captured_step_has_no_host_sync_and_no_host_data(model_class, env_id, kwargs, monkeypatch, request):
+    if kwargs.get("precision") == "bf16":
+        request.getfixturevalue("bf16_anywhere")  # under autocast on any CPU, not float32 under bf16's name
     model = _trained(model_class, env_id, kwargs, cuda_graph=True, calls=1)
     graph, captured, seen = model._step_graph, model._step_graph.step, []
     # only an optimizer that this CPU cannot make capturable may read its step count
