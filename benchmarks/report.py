@@ -168,24 +168,33 @@ def _fmt(mean: float, low: float, high: float) -> str:
     return f"{mean:.1f}" if np.isnan(low) else f"{mean:.1f} [{low:.1f}, {high:.1f}]"
 
 
+def _by_cpu(runs: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    """Runs grouped by the CPU each ran on ("" where the run did not record it)."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for run in runs:
+        groups.setdefault(run["cpu"], []).append(run)
+    return groups
+
+
 def speed_note(runs: list[dict[str, Any]]) -> str:
     """Which CPUs a table's runs ran on: env-steps per CPU second compare only runs on one kind of CPU."""
-    counts: dict[str, int] = {}
-    for run in runs:
-        counts[run["cpu"] or "a CPU not recorded"] = counts.get(run["cpu"] or "a CPU not recorded", 0) + 1
-    where = "; ".join(f"{count} on {cpu}" for cpu, count in sorted(counts.items(), key=lambda item: -item[1]))
+    counts = {cpu: len(group) for cpu, group in _by_cpu(runs).items()}
+    where = "; ".join(
+        f"{count} on {cpu or 'a CPU not recorded'}" for cpu, count in sorted(counts.items(), key=lambda item: -item[1])
+    )
     return f"Runs: {where}. The speeds (median per variant, one torch thread) compare only runs on one kind of CPU."
 
 
 def speed_cell(group: list[dict[str, Any]]) -> str:
     """A variant's median env-steps per CPU second, apart for each kind of CPU its runs ran on (runs on two kinds
     of CPU have no one median: a slower CPU's runs would read as a slower algorithm)."""
-    by_cpu: dict[str, list[float]] = {}
-    for run in group:
-        by_cpu.setdefault(run["cpu"] or "CPU not recorded", []).append(run["speed"])
+    by_cpu = _by_cpu(group)
     if len(by_cpu) == 1:
-        return f"{np.median(next(iter(by_cpu.values()))):.0f}"
-    return "; ".join(f"{np.median(speeds):.0f} ({cpu}, {len(speeds)})" for cpu, speeds in sorted(by_cpu.items()))
+        return f"{np.median([run['speed'] for run in group]):.0f}"
+    return "; ".join(
+        f"{np.median([run['speed'] for run in runs]):.0f} ({cpu or 'CPU not recorded'}, {len(runs)})"
+        for cpu, runs in sorted(by_cpu.items(), key=lambda item: item[0] or "CPU not recorded")
+    )
 
 
 def task_tables(runs: list[dict[str, Any]], suite_name: str) -> str:
