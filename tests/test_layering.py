@@ -16,17 +16,19 @@ sys.meta_path.insert(0, Blocker())
 """
 
 TRAIN_EACH = """
+import os, tempfile
 import torch as th
 th.set_num_threads(1)
 import sb3_maxent
 from sb3_maxent import DSPG, SACD, SQL, MaxEntSAC, SoftDQN, EREReplayBuffer
+OUT = tempfile.mkdtemp()  # a folder of its own, so that parallel test workers never share a file
 small = dict(buffer_size=200, learning_starts=20, batch_size=8, policy_kwargs=dict(net_arch=[8]))
 for cls, env in ((SACD, "CartPole-v1"), (SoftDQN, "CartPole-v1"), (MaxEntSAC, "Pendulum-v1"), (DSPG, "Pendulum-v1"),
                  (SQL, "Pendulum-v1")):
     model = cls("MlpPolicy", env, **small)
     model.learn(40)
-    model.save("/tmp/layering_model.zip")
-    cls.load("/tmp/layering_model.zip")
+    model.save(os.path.join(OUT, "model.zip"))
+    cls.load(os.path.join(OUT, "model.zip"))
 MaxEntSAC("MlpPolicy", "Pendulum-v1", replay_buffer_class=EREReplayBuffer, **small).learn(30)
 import sb3_maxent.pretrained
 model = sb3_maxent.pretrained.load("sacd", "CartPole-v1")

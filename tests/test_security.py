@@ -27,6 +27,9 @@ SMALL = dict(buffer_size=200, learning_starts=20, batch_size=8, policy_kwargs=di
 POLICY_MODELS = [(SACD, "CartPole-v1"), (MaxEntSAC, "Pendulum-v1"), (SoftDQN, "CartPole-v1"), (DSPG, "Pendulum-v1")]
 POLICY_MODELS.append((SQL, "Pendulum-v1"))
 ATTEMPTS: dict[str, int] = {}
+# One pytest-xdist worker runs this whole module (pyproject.toml sets ``--dist loadgroup``), so that
+# ATTEMPTS counts every attempt and test_attempts_counted, the last test here, sees them all.
+pytestmark = pytest.mark.xdist_group("security")
 
 
 def _count(category: str) -> None:
@@ -461,7 +464,8 @@ def test_an_unreachable_server_is_one_line_exit_2(command, tmp_path):
 
 
 def test_attempts_counted(capsys):
-    """The number of attempts per category (printed to the test output, quoted on the security page)."""
+    """The number of attempts per category, printed to the test output in a one-process run (``pytest`` without
+    ``-n``: pytest-xdist does not show what its workers print)."""
     with capsys.disabled():
         total = sum(ATTEMPTS.values())
         print(f"\nsecurity attempts: {total} in all; " + ", ".join(f"{k}: {v}" for k, v in sorted(ATTEMPTS.items())))
