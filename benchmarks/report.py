@@ -451,7 +451,10 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "bfloat16 has hardware (AMX or AVX-512 BF16, or a GPU), since elsewhere they would train in float32. "
         "`precision_pybullet`: the same "
         "comparison at the PyBullet setting, on HalfCheetah and Hopper; its runs are the `pybullet` suite's own "
-        "(borrowed, made once).",
+        "(borrowed, made once). `tuning`: the best entry of the 30-trial `sac_ere` study on HalfCheetah "
+        "(`benchmarks/tuned/`, trials of 50k steps, see the zoo guide) against the default it was tuned from, the "
+        "`pybullet` suite's `MaxEntSAC ERE` (borrowed), at 100k steps; the tuned entry sets its own values, "
+        "nets [64, 64] and `learning_starts` 10k as the default has them.",
         "",
         "Verdicts are written per variant once it and the baseline have every planned run (all tasks, all seeds), "
         "by one rule: rliable's probability of improvement over the baseline, on the final return or, for claims "

@@ -222,6 +222,30 @@ SUITES["precision_pybullet"] = Suite(
     borrowed={"SB3 SAC": "pybullet", "MaxEntSAC bf16": "pybullet"},
 )
 
+# issue 18: does the tuner earn its place? The best entry of the 30-trial study of sac_ere on HalfCheetah (trials of
+# 50k steps, docs/guide/zoo.md; written by ``sb3-maxent export``) against the default it started from, the PyBullet
+# suite's own "MaxEntSAC ERE" (borrowed: its runs are part 1's), at the grid's budget of 100k steps and 5 seeds.
+#: the exported entry (its ``n_timesteps``, the study's 50k, is dropped: the suite sets the budget)
+TUNED_SAC_ERE = Path(__file__).parent / "tuned" / "sac_ere-HalfCheetahBulletEnv-v0-50k-v2.yml"
+SUITES["tuning"] = Suite(
+    tasks={"HalfCheetahBulletEnv-v0": SUITES["pybullet"].tasks["HalfCheetahBulletEnv-v0"]},
+    variants={
+        "MaxEntSAC ERE": SUITES["pybullet"].variants["MaxEntSAC ERE"],
+        "MaxEntSAC ERE tuned": Variant(
+            MaxEntSAC,
+            zoo_entry=("sac_ere", TUNED_SAC_ERE),
+            claim="the tuned entry (best of 30 trials of 50k steps) beats the default it was tuned from",
+        ),
+    },
+    seeds={"HalfCheetahBulletEnv-v0": [0, 1, 2, 3, 4]},
+    baseline="MaxEntSAC ERE",
+    reference={"HalfCheetahBulletEnv-v0": SUITES["pybullet"].reference["HalfCheetahBulletEnv-v0"]},
+    reference_label=SUITES["pybullet"].reference_label,
+    common=PYBULLET_COMMON,
+    parts=[["MaxEntSAC ERE", "MaxEntSAC ERE tuned"]],
+    borrowed={"MaxEntSAC ERE": "pybullet"},
+)
+
 #: published numbers shown beside ours (rl-baselines3-zoo benchmark.md): env -> algo -> (return, budget)
 PUBLISHED: dict[str, dict[str, tuple[float, str]]] = {
     "HalfCheetahBulletEnv-v0": {"SAC": (2792.2, "1M"), "TD3": (2821.6, "1M"), "TQC": (3675.3, "1M")},

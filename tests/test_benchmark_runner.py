@@ -262,3 +262,34 @@ def test_the_zoo_entries_of_the_pybullet_tasks_are_the_benchmarks_settings(algo,
         entry = load_hyperparams(algo, env_id)
         assert entry.pop("n_timesteps") == steps and entry.pop("policy") == "MlpPolicy"
         assert entry == suite.variants[variant].hyperparams(env_id, suite.common), env_id
+
+
+def test_the_tuning_suite_runs_the_studys_best_entry_against_the_default_it_was_tuned_from():
+    """The shipped comparison: the exported entry is the study's best trial, it keeps what the study held fixed
+    (the benchmark's nets, learning_starts and buffer), and the default's runs are the PyBullet grid's own."""
+    import optuna
+    import yaml
+
+    from benchmarks.suites import PYBULLET_COMMON, TUNED_SAC_ERE
+    from sb3_maxent import EREReplayBuffer
+
+    suite = SUITES["tuning"]
+    env_id = "HalfCheetahBulletEnv-v0"
+    header = TUNED_SAC_ERE.read_text().splitlines()[0]
+    assert list(yaml.safe_load(TUNED_SAC_ERE.read_text())) == [env_id]
+    study_name = header.split("'")[1]  # "# tuned: optuna study '<name>', trial #<n>, ..." (sb3-maxent export)
+    storage = f"sqlite:///{TUNED_SAC_ERE.parents[2] / 'docs' / 'results' / 'tuning' / (study_name + '.db')}"
+    study = optuna.load_study(study_name=study_name, storage=storage)
+    done = optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED
+    assert len([t for t in study.trials if t.state in done]) == 30
+    assert f"trial #{study.best_trial.number}," in header and f"{study.best_value:.2f}" in header
+    tuned = suite.variants["MaxEntSAC ERE tuned"].hyperparams(env_id, suite.common)
+    default = suite.variants["MaxEntSAC ERE"].hyperparams(env_id, suite.common)
+    assert tuned["replay_buffer_class"] is default["replay_buffer_class"] is EREReplayBuffer
+    for key in ("learning_starts", "buffer_size", "policy_kwargs"):
+        assert tuned[key] == default[key] == PYBULLET_COMMON[key], key
+    assert tuned.get("use_sde") is False and "n_timesteps" not in tuned  # the suite sets the budget
+    jobs = run.plan("tuning", None, None, None, None)
+    owners = {(job.suite, job.variant) for job in jobs}
+    assert owners == {("pybullet", "MaxEntSAC ERE"), ("tuning", "MaxEntSAC ERE tuned")}
+    assert sorted({job.seed for job in jobs}) == [0, 1, 2, 3, 4] and {job.steps for job in jobs} == {100_000}
