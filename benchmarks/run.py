@@ -303,6 +303,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--list", action="store_true", help="print the plan and what is done; run nothing")
     args = parser.parse_args(argv)
+    try:
+        status = _main(parser, args)
+        sys.stdout.flush()  # inside the try: a reader that went away fails here, not at exit
+        return status
+    except BrokenPipeError:  # the reader went away (`--list | head`): stop quietly, as Python's docs on SIGPIPE advise
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+
+
+def _main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     if args.workers < 1 or args.eval_freq < 1 or args.eval_episodes < 1 or (args.steps is not None and args.steps < 1):
         parser.error("--workers, --eval-freq, --eval-episodes and --steps must be >= 1")
     try:

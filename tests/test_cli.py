@@ -1,5 +1,6 @@
 """The sb3-maxent command and the data-only config reader."""
 
+import os
 import subprocess
 import sys
 
@@ -155,3 +156,21 @@ def test_literal_text_is_the_inverse_of_parse_literal():
     assert parse_literal(literal_text(value)) == value
     with pytest.raises(ConfigError, match="neither data nor an allow-listed name"):
         literal_text({"f": print})
+
+
+def test_a_reader_that_goes_away_stops_the_command_quietly():
+    # `sb3-maxent gridworld | head -1`: the reader closes early. Closing the read end before the command runs makes
+    # its output fail, the case that otherwise ends in a BrokenPipeError traceback or "Exception ignored" message.
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        result = subprocess.run(
+            [sys.executable, "-m", "sb3_maxent.cli", "gridworld", "--episodes", "5", "--size", "4"],
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            timeout=120,
+        )
+    finally:
+        os.close(write_end)
+    assert result.returncode == 1
+    assert result.stderr == b""
