@@ -158,14 +158,25 @@ def test_literal_text_is_the_inverse_of_parse_literal():
         literal_text({"f": print})
 
 
-def test_a_reader_that_goes_away_stops_the_command_quietly():
+def test_a_reader_that_goes_away_stops_the_command_quietly(tmp_path):
     # `sb3-maxent gridworld | head -1`: the reader closes early. Closing the read end before the command runs makes
     # its output fail, the case that otherwise ends in a BrokenPipeError traceback or "Exception ignored" message.
     read_end, write_end = os.pipe()
     os.close(read_end)
     try:
         result = subprocess.run(
-            [sys.executable, "-m", "sb3_maxent.cli", "gridworld", "--episodes", "5", "--size", "4"],
+            [
+                sys.executable,
+                "-m",
+                "sb3_maxent.cli",
+                "gridworld",
+                "--episodes",
+                "5",
+                "--size",
+                "4",
+                "--out",
+                str(tmp_path / "g.png"),
+            ],
             stdout=write_end,
             stderr=subprocess.PIPE,
             timeout=120,
@@ -174,3 +185,4 @@ def test_a_reader_that_goes_away_stops_the_command_quietly():
         os.close(write_end)
     assert result.returncode == 1
     assert result.stderr == b""
+    assert (tmp_path / "g.png").stat().st_size > 0  # the work was done before the output failed
