@@ -1,4 +1,6 @@
 import os
+import subprocess
+import sys
 
 import pytest
 import torch as th
@@ -10,6 +12,24 @@ th.set_num_threads(1)
 @pytest.fixture(autouse=True)
 def _single_thread():
     th.set_num_threads(1)
+
+
+@pytest.fixture
+def run_into_a_gone_reader():
+    """Runs ``python -m <args>`` with its stdout a pipe whose reader is already gone, as when ``| head -1`` has
+    closed: the command's first output fails, every time (a reader that closes later would race its writes)."""
+
+    def run(args: list[str], timeout: float) -> subprocess.CompletedProcess:
+        read_end, write_end = os.pipe()
+        os.close(read_end)
+        try:
+            return subprocess.run(
+                [sys.executable, "-m", *args], stdout=write_end, stderr=subprocess.PIPE, timeout=timeout
+            )
+        finally:
+            os.close(write_end)
+
+    return run
 
 
 @pytest.fixture

@@ -2,8 +2,6 @@
 
 import csv
 import os
-import subprocess
-import sys
 from dataclasses import replace
 
 import numpy as np
@@ -297,18 +295,8 @@ def test_the_tuning_suite_runs_the_studys_best_entry_against_the_default_it_was_
     assert sorted({job.seed for job in jobs}) == [0, 1, 2, 3, 4] and {job.steps for job in jobs} == {100_000}
 
 
-def test_listing_into_a_reader_that_goes_away_ends_quietly(tmp_path):
+def test_listing_into_a_reader_that_goes_away_ends_quietly(tmp_path, run_into_a_gone_reader):
     # `python -m benchmarks.run --suite pybullet --list | head -1` printed a BrokenPipeError traceback.
-    read_end, write_end = os.pipe()
-    os.close(read_end)
-    try:
-        result = subprocess.run(
-            [sys.executable, "-m", "benchmarks.run", "--suite", "pybullet", "--list", "--out", str(tmp_path)],
-            stdout=write_end,
-            stderr=subprocess.PIPE,
-            timeout=300,
-        )
-    finally:
-        os.close(write_end)
+    result = run_into_a_gone_reader(["benchmarks.run", "--suite", "pybullet", "--list", "--out", str(tmp_path)], 300)
     assert result.returncode == 1
     assert b"Traceback" not in result.stderr and b"BrokenPipe" not in result.stderr

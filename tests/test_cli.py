@@ -1,6 +1,5 @@
 """The sb3-maxent command and the data-only config reader."""
 
-import os
 import subprocess
 import sys
 
@@ -158,31 +157,10 @@ def test_literal_text_is_the_inverse_of_parse_literal():
         literal_text({"f": print})
 
 
-def test_a_reader_that_goes_away_stops_the_command_quietly(tmp_path):
-    # `sb3-maxent gridworld | head -1`: the reader closes early. Closing the read end before the command runs makes
-    # its output fail, the case that otherwise ends in a BrokenPipeError traceback or "Exception ignored" message.
-    read_end, write_end = os.pipe()
-    os.close(read_end)
-    try:
-        result = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "sb3_maxent.cli",
-                "gridworld",
-                "--episodes",
-                "5",
-                "--size",
-                "4",
-                "--out",
-                str(tmp_path / "g.png"),
-            ],
-            stdout=write_end,
-            stderr=subprocess.PIPE,
-            timeout=120,
-        )
-    finally:
-        os.close(write_end)
+def test_a_reader_that_goes_away_stops_the_command_quietly(tmp_path, run_into_a_gone_reader):
+    # `sb3-maxent gridworld | head -1` otherwise ends in a BrokenPipeError traceback or an "Exception ignored" line.
+    args = ["sb3_maxent.cli", "gridworld", "--episodes", "5", "--size", "4", "--out", str(tmp_path / "g.png")]
+    result = run_into_a_gone_reader(args, timeout=120)
     assert result.returncode == 1
     assert result.stderr == b""
     assert (tmp_path / "g.png").stat().st_size > 0  # the work was done before the output failed
