@@ -23,6 +23,8 @@ CartPole-v1:
 
 # measured (100k steps, 10 deterministic episodes, docs/modules/sacd.md): with 1-step targets seeds 0-2 end at
 # or near the -500 time limit; with 3-step returns seed 0 reaches -76 (the shipped agent), seeds 1-2 stay at -500
+# benchmark (python -m benchmarks.run --suite discrete, 5 seeds): seeds 0, 2 and 4 end at -82.7, -74.0 and -109.2,
+# seeds 1 and 3 at -500
 Acrobot-v1:
   <<: *sacd_defaults
   n_timesteps: !!float 1e5
