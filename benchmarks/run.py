@@ -17,7 +17,9 @@ the algorithm logged last: mean Q and target, entropy and its target, alpha, los
 env-steps per CPU second compare only runs on one kind of CPU. A run whose CSV exists is
 skipped, so a benchmark stopped and started again, here or on another machine with the same ``--out``, resumes
 where it stopped and never repeats a finished run. A run in progress holds ``<csv>.claim``, so processes started
-side by side on one results folder share the plan instead of running the same run twice. Runs go part by part
+side by side on one results folder share the plan instead of running the same run twice; the run rewrites it every
+minute with the step it has reached, which ``--list`` shows, and a claim left unrefreshed for 30 minutes is taken to
+be left by a process that died, and is taken over. Runs go part by part
 (the suite's ``parts``), then seed by seed, task by task: a benchmark cut short still holds whole seeds of the
 first comparisons. A run stopped midway leaves nothing, so to stop without losing work, create ``<out>/STOP``:
 every runner on that folder finishes the runs it has started and starts no other (delete the file to go on).
@@ -129,8 +131,9 @@ class LearningCurve(BaseCallback):
     """Deterministic evaluations every ``eval_freq`` steps on a separately seeded env, with the training CPU time
     (evaluations left out) and the diagnostics the algorithm logged last."""
 
-    def __init__(self, env_id: str, seed: int, eval_freq: int, n_episodes: int):
+    def __init__(self, env_id: str, seed: int, eval_freq: int, n_episodes: int, claim_file: Path | None = None):
         super().__init__()
+        self.claim_file, self.last_beat = claim_file, time.monotonic()
         self.eval_env = Monitor(gym.make(env_id))
         self.eval_env.reset(seed=10_000 + seed)
         self.eval_env.action_space.seed(10_000 + seed)
@@ -167,6 +170,9 @@ class LearningCurve(BaseCallback):
     def _on_step(self) -> bool:
         if self.num_timesteps % self.eval_freq == 0:
             self.evaluate()
+        if self.claim_file is not None and time.monotonic() - self.last_beat >= HEARTBEAT_S:
+            write_claim(self.claim_file, self.num_timesteps, self.model._total_timesteps)
+            self.last_beat = time.monotonic()
         return True
 
 
@@ -181,8 +187,9 @@ def not_runnable_here(job: Job) -> str | None:
     return None
 
 
-def run_job(job: Job, out: Path, eval_freq: int, eval_episodes: int) -> Path:
-    """Train and evaluate one run; write its CSV atomically (a half-written run never counts as done)."""
+def run_job(job: Job, out: Path, eval_freq: int, eval_episodes: int, claimed: bool = False) -> Path:
+    """Train and evaluate one run; write its CSV atomically (a half-written run never counts as done). A
+    ``claimed`` run refreshes its claim every ``HEARTBEAT_S`` with the step it has reached."""
     reason = not_runnable_here(job)
     if reason:
         raise RuntimeError(f"not run: {reason}")
@@ -192,7 +199,8 @@ def run_job(job: Job, out: Path, eval_freq: int, eval_episodes: int) -> Path:
     hyperparams = suite.variants[job.variant].hyperparams(job.env_id, suite.common)
     policy = hyperparams.pop("policy", "MlpPolicy")
     model = suite.variants[job.variant].algo_class(policy, job.env_id, seed=job.seed, verbose=0, **hyperparams)
-    curve = LearningCurve(job.env_id, job.seed, eval_freq, eval_episodes)
+    claim_file = job.path(out).with_suffix(".claim") if claimed else None
+    curve = LearningCurve(job.env_id, job.seed, eval_freq, eval_episodes, claim_file)
     model.learn(job.steps, callback=curve)
     if not curve.rows or curve.rows[-1]["step"] != model.num_timesteps:
         curve.evaluate()
@@ -245,14 +253,24 @@ def plan(
     return jobs
 
 
-#: A claim older than this is taken to be left by a process that died (a 100k-step run takes well under it).
-CLAIM_TIMEOUT_S = 6 * 3600
+#: A run in progress rewrites its claim this often (seconds), with the step it has reached.
+HEARTBEAT_S = 60
+#: A claim not rewritten for this long (seconds) is taken to be left by a process that died, and is taken over.
+CLAIM_TIMEOUT_S = 30 * 60
+
+
+def write_claim(marker: Path, step: int = 0, steps: int = 0) -> None:
+    """Write a claim's line, ``<host> <pid> <step> <steps>``, atomically: the file exists all along, so no other
+    process can create it meanwhile, and its modification time says the run is alive."""
+    tmp = marker.parent / f"{marker.name}.{os.getpid()}.tmp"
+    tmp.write_text(f"{socket.gethostname()} {os.getpid()} {step} {steps}\n")
+    os.replace(tmp, marker)
 
 
 def claim(job: Job, out: Path) -> bool:
     """Claim a run for this process: create ``<csv>.claim`` atomically. False when the run is done, or claimed by
-    another live process (here or on another machine sharing ``out``); a claim older than ``CLAIM_TIMEOUT_S`` is
-    taken over."""
+    another live process (here or on another machine sharing ``out``); a claim not rewritten for
+    ``CLAIM_TIMEOUT_S`` is taken over."""
     path = job.path(out)
     if path.exists():
         return False
@@ -261,12 +279,30 @@ def claim(job: Job, out: Path) -> bool:
     if marker.exists() and time.time() - marker.stat().st_mtime > CLAIM_TIMEOUT_S:
         marker.unlink(missing_ok=True)
     try:
-        descriptor = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
     except FileExistsError:
         return False
-    with os.fdopen(descriptor, "w") as file:
-        file.write(f"{socket.gethostname()} {os.getpid()} {time.time():.0f}\n")
+    write_claim(marker, 0, job.steps)
     return True
+
+
+def claim_status(job: Job, out: Path) -> str:
+    """What ``--list`` says of a run: ``done``, ``todo``, or ``running`` with who runs it and how far it has come."""
+    path = job.path(out)
+    if path.exists():
+        return f"done     {path}"
+    marker = path.with_suffix(".claim")
+    try:
+        age = time.time() - marker.stat().st_mtime
+        fields = marker.read_text().split()
+    except OSError:
+        return f"todo     {path}"
+    if age > CLAIM_TIMEOUT_S:
+        return f"todo     {path}  (its claim was last refreshed {age / 60:.0f} min ago: to be taken over)"
+    if len(fields) == 4 and fields[2].isdigit() and fields[3].isdigit():
+        host, pid, step, steps = fields
+        return f"running  {path}  (step {step} of {steps}, on {host} pid {pid}, refreshed {age:.0f} s ago)"
+    return f"running  {path}"
 
 
 #: A file of this name in the results folder makes every runner on it finish its current runs and start no other.
@@ -283,7 +319,7 @@ def _run_job_in_worker(args: tuple[Job, Path, int, int]) -> tuple[Job, str]:
     if not claim(job, out):
         return job, "skipped: done or claimed by another process"
     try:
-        return job, str(run_job(job, out, eval_freq, eval_episodes))
+        return job, str(run_job(job, out, eval_freq, eval_episodes, claimed=True))
     except Exception as error:  # one failed run must not stop the others; it is reported and not written
         return job, f"FAILED: {type(error).__name__}: {error}"
     finally:
@@ -323,7 +359,7 @@ def _main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     print(f"{len(jobs)} runs planned, {len(jobs) - len(todo)} done, {len(todo)} to run", flush=True)
     if args.list:
         for job in jobs:
-            print(f"{'done' if job.path(args.out).exists() else 'todo'}  {job.path(args.out)}")
+            print(claim_status(job, args.out))
         return 0
     work = [(job, args.out, args.eval_freq, args.eval_episodes) for job in todo]
     failures = 0

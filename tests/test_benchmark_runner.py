@@ -2,6 +2,7 @@
 
 import csv
 import os
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -242,6 +243,36 @@ def test_a_claimed_run_is_left_to_its_process(tmp_path):
     old = marker.stat().st_mtime - run.CLAIM_TIMEOUT_S - 1
     os.utime(marker, (old, old))  # a claim left by a process that died
     assert run.claim(job, tmp_path)
+
+
+def test_a_run_in_progress_refreshes_its_claim_with_its_step(tmp_path, monkeypatch, capsys):
+    """A live run rewrites its claim, so a long run is never taken for a dead one, and ``--list`` says how far it
+    has come; the claim is gone when the run ends."""
+    job = run.Job("discrete", "SACD", "CartPole-v1", 0, 300)
+    marker = job.path(tmp_path).with_suffix(".claim")
+    seen = []
+    write_claim = run.write_claim
+
+    def spy(path, step=0, steps=0):
+        write_claim(path, step, steps)
+        seen.append((step, steps, run.claim_status(job, tmp_path)))
+
+    monkeypatch.setattr(run, "HEARTBEAT_S", 0.0)
+    monkeypatch.setattr(run, "write_claim", spy)
+    assert run._run_job_in_worker((job, tmp_path, 150, 1))[1] == str(job.path(tmp_path))
+    steps = [step for step, _, _ in seen]
+    assert steps[0] == 0 and steps[-1] == 300 and steps == sorted(steps) and len(set(steps)) > 100
+    assert {total for _, total, _ in seen} == {300}
+    assert seen[-1][2].startswith("running  ") and "(step 300 of 300, on " in seen[-1][2]
+    assert not marker.exists() and job.path(tmp_path).exists()
+    assert run.claim_status(job, tmp_path).startswith("done     ")
+    other = run.Job("discrete", "SACD", "CartPole-v1", 1, 300)
+    assert run.claim_status(other, tmp_path).startswith("todo     ")
+    assert run.claim(other, tmp_path)
+    stale = time.time() - run.CLAIM_TIMEOUT_S - 60
+    os.utime(other.path(tmp_path).with_suffix(".claim"), (stale, stale))
+    assert "to be taken over" in run.claim_status(other, tmp_path)
+    assert not list(tmp_path.rglob("*.tmp"))
 
 
 def test_a_stop_file_starts_no_new_run(tmp_path, capsys):
