@@ -3,7 +3,7 @@
     python -m benchmarks.run --suite pybullet --seeds 0 1 2 3 4 --steps 100000 --workers 2
     python -m benchmarks.run --suite pybullet --envs HopperBulletEnv-v0 --variants "SB3 SAC" "MaxEntSAC ERE"
     python -m benchmarks.run --suite discrete --workers 2
-    python -m benchmarks.run --suite pybullet --list          # what would run, and what is done
+    python -m benchmarks.run --suite pybullet --list          # what would run, what is done, how far runs have come
 
 Flags are named like CleanRL's benchmark utility. The suites and their variants are data
 (:mod:`benchmarks.suites`); without ``--envs``, ``--variants``, ``--seeds`` and ``--steps`` a suite runs its
