@@ -72,7 +72,7 @@ def read_runs(out: Path) -> list[dict[str, Any]]:
                 "final": float(last["return_mean"]),
                 "auc": float(np.mean([float(r["return_mean"]) for r in rows])),
                 "speed": float(last["env_steps_per_cpu_second"]),
-                "cpu": last.get("cpu") or "",  # runs written before the runner recorded it have none
+                "cpu": _cpu_of(rows),
             }
         )
     return runs
@@ -166,6 +166,13 @@ def _ci(values: list[float]) -> tuple[float, float, float]:
 
 def _fmt(mean: float, low: float, high: float) -> str:
     return f"{mean:.1f}" if np.isnan(low) else f"{mean:.1f} [{low:.1f}, {high:.1f}]"
+
+
+def _cpu_of(rows: list[dict[str, str]]) -> str:
+    """The CPU a run ran on: "" where the run did not record it, and a mark of its own for a run resumed on
+    another kind of CPU, whose env-steps per CPU second compare with no other run's."""
+    cpus = sorted({row.get("cpu") or "" for row in rows})
+    return cpus[0] if len(cpus) == 1 else "several CPUs (" + " + ".join(cpus) + ")"
 
 
 def _by_cpu(runs: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
@@ -433,7 +440,10 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "which CPUs its runs ran on (each run records it; the earliest runs did not). Normalised score: "
         "(return - random) / (reference - random), "
         "random = the uniform random policy's mean return over 100 episodes, reference = the zoo's published "
-        "score. Aggregates: rliable's IQM and optimality gap with 95% stratified bootstrap CIs "
+        "score. A run cut short (a session's end, a killed process) resumes from its checkpoint, taken every 10 "
+        "minutes: weights, optimizers, replay buffer, counters and RNG states come back, and a new episode starts "
+        "where the simulator's state was lost (the cut is stored as a truncation); each CSV's `resumed` column "
+        "counts its resumes. Aggregates: rliable's IQM and optimality gap with 95% stratified bootstrap CIs "
         f"({BOOTSTRAP_REPS} resamples) and the probability of improvement over the baseline.",
         "",
         "Random-policy returns: " + ", ".join(f"{k} {v:.1f}" for k, v in random_scores.items()) + ".",

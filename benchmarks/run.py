@@ -21,8 +21,11 @@ side by side on one results folder share the plan instead of running the same ru
 minute with the step it has reached, which ``--list`` shows, and a claim left unrefreshed for 30 minutes is taken to
 be left by a process that died, and is taken over. Runs go part by part
 (the suite's ``parts``), then seed by seed, task by task: a benchmark cut short still holds whole seeds of the
-first comparisons. A run stopped midway leaves nothing, so to stop without losing work, create ``<out>/STOP``:
-every runner on that folder finishes the runs it has started and starts no other (delete the file to go on).
+first comparisons. A run in progress writes a checkpoint, ``<csv stem>.ckpt.npz``, every 10 minutes
+(:mod:`benchmarks.checkpoint`: data only, never unpickled), and a run started again resumes from it, so a run longer
+than a session, or one whose process was killed, loses at most those minutes; its CSV counts the resumes
+(``resumed``). To stop without losing even that, create ``<out>/STOP``: every runner on that folder finishes the
+runs it has started and starts no other (delete the file to go on).
 A ``precision="bf16"`` variant is not started where bfloat16 has no hardware (a CPU without AMX or AVX-512 BF16):
 there it would train in float32 (:func:`sb3_maxent.common.precision.mixed_precision`) under the bf16 row's name.
 
@@ -55,6 +58,7 @@ from stable_baselines3.common.logger import KVWriter
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.utils import get_device
 
+from benchmarks import checkpoint
 from benchmarks.suites import SUITES, Suite, check_borrowed, variant_names
 from sb3_maxent.common.precision import bf16_is_fast
 from sb3_maxent.envs import register_env_package
@@ -85,6 +89,7 @@ FIELDS = [
     "wall_seconds",
     *(key.split("/")[1] for key in DIAGNOSTICS),
     "cpu",
+    "resumed",
 ]
 
 
@@ -138,9 +143,28 @@ class LearningCurve(BaseCallback):
         self.eval_env.reset(seed=10_000 + seed)
         self.eval_env.action_space.seed(10_000 + seed)
         self.eval_freq, self.n_episodes = eval_freq, n_episodes
+        self.cpu_start, self.wall_start = time.process_time(), time.perf_counter()  # again when training starts
         self.rows: list[dict[str, Any]] = []
         self.eval_cpu = self.eval_wall = 0.0
+        self.cpu_before = self.wall_before = 0.0  # training time spent before a resume
+        self.resumed = 0
         self.last_dump = _LastValues()
+
+    def train_times(self) -> tuple[float, float]:
+        """Training CPU and wall seconds so far, the evaluations left out, the time before any resume counted."""
+        cpu = time.process_time() - self.cpu_start - self.eval_cpu + self.cpu_before
+        wall = time.perf_counter() - self.wall_start - self.eval_wall + self.wall_before
+        return cpu, wall
+
+    def state(self) -> dict[str, Any]:
+        """What a checkpoint keeps of the curve (:mod:`benchmarks.checkpoint`)."""
+        cpu, wall = self.train_times()
+        return {"rows": self.rows, "cpu": cpu, "wall": wall, "resumed": self.resumed}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        self.rows = [dict(row) for row in state["rows"]]
+        self.cpu_before, self.wall_before = float(state["cpu"]), float(state["wall"])
+        self.resumed = int(state["resumed"]) + 1
 
     def _on_training_start(self) -> None:
         self.model.logger.output_formats.append(self.last_dump)
@@ -148,8 +172,7 @@ class LearningCurve(BaseCallback):
 
     def evaluate(self) -> None:
         cpu, wall = time.process_time(), time.perf_counter()
-        train_cpu = cpu - self.cpu_start - self.eval_cpu
-        train_wall = wall - self.wall_start - self.eval_wall
+        train_cpu, train_wall = self.train_times()
         mean, std = evaluate_policy(self.model, self.eval_env, n_eval_episodes=self.n_episodes, deterministic=True)
         logged = {**self.last_dump.values, **self.model.logger.name_to_value}
         row = {
@@ -159,6 +182,8 @@ class LearningCurve(BaseCallback):
             "cpu_seconds": train_cpu,
             "env_steps_per_cpu_second": self.num_timesteps / train_cpu if train_cpu > 0 else float("nan"),
             "wall_seconds": train_wall,
+            "cpu": cpu_model(),  # per row: a resumed run may go on on another machine
+            "resumed": self.resumed,
         }
         for key in DIAGNOSTICS:
             value = logged.get(key)
@@ -201,13 +226,24 @@ def run_job(job: Job, out: Path, eval_freq: int, eval_episodes: int, claimed: bo
     model = suite.variants[job.variant].algo_class(policy, job.env_id, seed=job.seed, verbose=0, **hyperparams)
     claim_file = job.path(out).with_suffix(".claim") if claimed else None
     curve = LearningCurve(job.env_id, job.seed, eval_freq, eval_episodes, claim_file)
-    model.learn(job.steps, callback=curve)
+    callbacks: list[BaseCallback] = [curve]
+    saved = checkpoint.checkpoint_path(job.path(out))
+    identity = (job.suite, job.variant, job.env_id, job.seed, job.steps, eval_freq, eval_episodes)
+    resume = saved.exists() and checkpoint.unsupported(model) is None
+    if resume:
+        try:
+            checkpoint.restore_run_state(model, curve, checkpoint.load(saved, identity))
+        except checkpoint.CheckpointError as error:  # the file is kept: deleting it is the user's call
+            raise RuntimeError(f"cannot resume from {saved}: {error} (delete it to start the run afresh)") from error
+    if checkpoint.unsupported(model) is None:
+        callbacks.append(checkpoint.Checkpoints(saved, identity, curve))
+    if model.num_timesteps < job.steps:
+        model.learn(job.steps - model.num_timesteps, callback=callbacks, reset_num_timesteps=not resume)
     if not curve.rows or curve.rows[-1]["step"] != model.num_timesteps:
         curve.evaluate()
     path = job.path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    cpu = cpu_model()
     with open(tmp, "w", newline="") as file:
         writer = csv.DictWriter(file, fieldnames=FIELDS)
         writer.writeheader()
@@ -220,10 +256,10 @@ def run_job(job: Job, out: Path, eval_freq: int, eval_episodes: int, claimed: bo
                     "seed": job.seed,
                     "n_timesteps": job.steps,
                     **row,
-                    "cpu": cpu,
                 }
             )
     os.replace(tmp, path)
+    saved.unlink(missing_ok=True)
     return path
 
 
@@ -292,13 +328,20 @@ def claim_status(job: Job, out: Path) -> str:
     if path.exists():
         return f"done     {path}"
     marker = path.with_suffix(".claim")
+    saved = checkpoint.checkpoint_path(path)
+    resumes = ""
+    if saved.exists():
+        try:
+            resumes = f"; resumes from its checkpoint at step {checkpoint.read_meta(saved)['step']}"
+        except (checkpoint.CheckpointError, KeyError):
+            resumes = f"; its checkpoint {saved.name} cannot be read"
     try:
         age = time.time() - marker.stat().st_mtime
         fields = marker.read_text().split()
     except OSError:
-        return f"todo     {path}"
+        return f"todo     {path}" + (f"  ({resumes[2:]})" if resumes else "")
     if age > CLAIM_TIMEOUT_S:
-        return f"todo     {path}  (its claim was last refreshed {age / 60:.0f} min ago: to be taken over)"
+        return f"todo     {path}  (its claim was last refreshed {age / 60:.0f} min ago: to be taken over{resumes})"
     if len(fields) == 4 and fields[2].isdigit() and fields[3].isdigit():
         host, pid, step, steps = fields
         return f"running  {path}  (step {step} of {steps}, on {host} pid {pid}, refreshed {age:.0f} s ago)"

@@ -1,0 +1,168 @@
+"""Checkpoints of a benchmark run: a run cut short resumes where it stopped, from a file that is data only."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch as th
+from sb3_contrib import QRDQN
+from stable_baselines3 import DQN, SAC
+from stable_baselines3.common.logger import configure
+
+from benchmarks import checkpoint, run
+from sb3_maxent import DSPG, SACD, SQL, MaxEntSAC, PrioritizedEREReplayBuffer, SoftDQN
+
+th.set_num_threads(1)
+
+
+class _Killed(Exception):
+    pass
+
+
+def _rows(path):
+    with open(path, newline="") as file:
+        return list(csv.DictReader(file))
+
+
+def test_a_run_cut_short_resumes_from_its_checkpoint(tmp_path, monkeypatch):
+    """The run dies at step 1350; the next start resumes from the checkpoint it took at step 1349, keeps the curve
+    it had, and finishes; the CSV counts the resume and the checkpoint is gone."""
+    take = checkpoint.Checkpoints._on_rollout_start
+
+    def every_100_steps(callback):  # as if CHECKPOINT_S had passed
+        if callback.model.num_timesteps % 100 == 49:
+            callback.last = -float("inf")
+        take(callback)
+
+    monkeypatch.setattr(checkpoint.Checkpoints, "_on_rollout_start", every_100_steps)
+    job = run.Job("discrete", "SACD", "CartPole-v1", 0, 2000)
+    on_step = run.LearningCurve._on_step
+
+    def dies_at_1350(curve):
+        if curve.num_timesteps == 1350:
+            raise _Killed
+        return on_step(curve)
+
+    monkeypatch.setattr(run.LearningCurve, "_on_step", dies_at_1350)
+    with pytest.raises(_Killed):
+        run.run_job(job, tmp_path, 500, 1)
+    saved = checkpoint.checkpoint_path(job.path(tmp_path))
+    assert not job.path(tmp_path).exists() and saved.exists()
+    assert checkpoint.read_meta(saved)["step"] == 1349  # train_freq 1: a rollout starts at every step
+    assert "resumes from its checkpoint at step 1349" in run.claim_status(job, tmp_path)
+    state = checkpoint.load(saved, (job.suite, job.variant, job.env_id, job.seed, job.steps, 500, 1))
+    before = [row["return_mean"] for row in state["curve"]["rows"]]
+    assert [row["step"] for row in state["curve"]["rows"]] == [500, 1000]
+
+    monkeypatch.setattr(run.LearningCurve, "_on_step", on_step)
+    assert run.run_job(job, tmp_path, 500, 1) == job.path(tmp_path)
+    rows = _rows(job.path(tmp_path))
+    assert [int(r["step"]) for r in rows] == [500, 1000, 1500, 2000]
+    assert [float(r["return_mean"]) for r in rows[:2]] == before
+    assert [r["resumed"] for r in rows] == ["0", "0", "1", "1"]
+    cpu = [float(r["cpu_seconds"]) for r in rows]
+    assert cpu == sorted(cpu) and cpu[0] > 0  # the time before the resume is counted
+    assert float(rows[-1]["env_steps_per_cpu_second"]) == pytest.approx(2000 / cpu[-1])
+    assert not saved.exists() and not list(tmp_path.rglob("*.tmp"))
+
+
+def test_a_restored_run_trains_exactly_as_the_saved_one_would_have(tmp_path):
+    """Weights, optimizers, the PER+ERE buffer (arrays, sum tree, sweep counters), counters and every RNG come
+    back: two more gradient steps give the same weights bit for bit, and the cut episode is marked truncated."""
+
+    def make():
+        model = MaxEntSAC(
+            "MlpPolicy",
+            "Pendulum-v1",
+            replay_buffer_class=PrioritizedEREReplayBuffer,
+            learning_starts=100,
+            batch_size=32,
+            policy_kwargs=dict(net_arch=[16, 16]),
+            seed=3,
+        )
+        return model, run.LearningCurve("Pendulum-v1", 3, 10_000, 1)
+
+    model, curve = make()
+    model.learn(250, callback=curve)
+    state = checkpoint.run_state(model, curve)
+    path = tmp_path / "run.ckpt.npz"
+    checkpoint.save(path, ("job",), state)
+    model.train(gradient_steps=2, batch_size=32)
+    expected = [p.detach().clone() for p in model.policy.parameters()]
+
+    fresh, fresh_curve = make()
+    checkpoint.restore_run_state(fresh, fresh_curve, checkpoint.load(path, ("job",)))
+    buffer, old = fresh.replay_buffer, model.replay_buffer
+    assert fresh.num_timesteps == 250 and fresh._n_updates == model._n_updates - 2
+    assert buffer.pos == old.pos == 250 and buffer.k == old.k - 2 and buffer.sweep_length == old.sweep_length
+    assert np.array_equal(buffer.observations, old.observations) and np.array_equal(buffer.rewards, old.rewards)
+    saved_tree = checkpoint.load(path, ("job",))["buffer"]["tree"]["object"]["nodes"]  # the original's moved on
+    assert buffer.tree.total > 0 and np.array_equal(buffer.tree.nodes, saved_tree)
+    assert bool(buffer.timeouts[249, 0]) and not bool(old.timeouts[249, 0])  # the cut: a truncation
+    fresh.set_logger(configure(None, []))
+    fresh.train(gradient_steps=2, batch_size=32)
+    for got, want in zip(fresh.policy.parameters(), expected, strict=True):
+        assert th.equal(got, want)
+    with pytest.raises(checkpoint.CheckpointError, match="is of run"):
+        checkpoint.load(path, ("another job",))
+
+
+@pytest.mark.parametrize(
+    "algo, env_id, kwargs",
+    [
+        (DQN, "CartPole-v1", {}),
+        (QRDQN, "CartPole-v1", {}),
+        (SACD, "CartPole-v1", {"n_steps": 3}),
+        (SoftDQN, "CartPole-v1", {}),
+        (SAC, "Pendulum-v1", {}),
+        (SQL, "Pendulum-v1", {}),
+        (DSPG, "Pendulum-v1", {"baseline": True}),
+    ],
+)
+def test_every_algorithm_the_suites_run_comes_back_exactly(tmp_path, algo, env_id, kwargs):
+    def make():
+        model = algo(
+            "MlpPolicy", env_id, learning_starts=100, batch_size=32, policy_kwargs=dict(net_arch=[16]), seed=1, **kwargs
+        )
+        return model, run.LearningCurve(env_id, 1, 10_000, 1)
+
+    model, curve = make()
+    model.learn(200, callback=curve)
+    assert checkpoint.unsupported(model) is None
+    path = tmp_path / "run.ckpt.npz"
+    checkpoint.save(path, ("job",), checkpoint.run_state(model, curve))
+    model.train(gradient_steps=2, batch_size=32)
+    fresh, fresh_curve = make()
+    checkpoint.restore_run_state(fresh, fresh_curve, checkpoint.load(path, ("job",)))
+    fresh.set_logger(configure(None, []))
+    fresh.train(gradient_steps=2, batch_size=32)
+    for got, want in zip(fresh.policy.parameters(), model.policy.parameters(), strict=True):
+        assert th.equal(got, want)
+
+
+def test_a_checkpoint_is_read_as_data_only(tmp_path):
+    """An object array (a pickle) in the archive is refused, not unpickled; so is a file of the wrong kind."""
+    path = tmp_path / "evil.ckpt.npz"
+    with open(path, "wb") as file:
+        np.savez(
+            file,
+            meta=np.array(json.dumps({"format": 1, "job": [], "state": {"array": "a0"}})),
+            a0=np.array([print], dtype=object),
+        )
+    with pytest.raises(checkpoint.CheckpointError, match="cannot be read"):
+        checkpoint.load(path, ())
+    path.write_text("not an archive")
+    with pytest.raises(checkpoint.CheckpointError, match="cannot be read"):
+        checkpoint.read_meta(path)
+    with pytest.raises(checkpoint.CheckpointError, match="unknown tensor dtype"):
+        checkpoint.decode({"tensor": "a0", "dtype": "os.system"}, {"a0": np.zeros(1)})
+
+
+def test_a_checkpoint_of_another_run_stops_the_run_and_is_kept(tmp_path, monkeypatch):
+    job = run.Job("discrete", "SACD", "CartPole-v1", 0, 100)
+    saved = checkpoint.checkpoint_path(job.path(tmp_path))
+    checkpoint.save(saved, ("discrete", "SACD", "CartPole-v1", 1, 100, 50, 1), {"num_timesteps": 7})
+    outcome = run._run_job_in_worker((job, tmp_path, 50, 1))[1]
+    assert outcome.startswith("FAILED: RuntimeError: cannot resume from ") and "delete it" in outcome
+    assert saved.exists() and not job.path(tmp_path).exists()
