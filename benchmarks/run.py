@@ -332,7 +332,7 @@ def claim_status(job: Job, out: Path) -> str:
     resumes = ""
     if saved.exists():
         try:
-            resumes = f"; resumes from its checkpoint at step {checkpoint.read_meta(saved)['step']}"
+            resumes = f"; its checkpoint is at step {checkpoint.read_meta(saved)['step']}"
         except (checkpoint.CheckpointError, KeyError):
             resumes = f"; its checkpoint {saved.name} cannot be read"
     try:
@@ -344,8 +344,8 @@ def claim_status(job: Job, out: Path) -> str:
         return f"todo     {path}  (its claim was last refreshed {age / 60:.0f} min ago: to be taken over{resumes})"
     if len(fields) == 4 and fields[2].isdigit() and fields[3].isdigit():
         host, pid, step, steps = fields
-        return f"running  {path}  (step {step} of {steps}, on {host} pid {pid}, refreshed {age:.0f} s ago)"
-    return f"running  {path}"
+        return f"running  {path}  (step {step} of {steps}, on {host} pid {pid}, refreshed {age:.0f} s ago{resumes})"
+    return f"running  {path}" + (f"  ({resumes[2:]})" if resumes else "")
 
 
 #: A file of this name in the results folder makes every runner on it finish its current runs and start no other.

@@ -50,7 +50,7 @@ def test_a_run_cut_short_resumes_from_its_checkpoint(tmp_path, monkeypatch):
     saved = checkpoint.checkpoint_path(job.path(tmp_path))
     assert not job.path(tmp_path).exists() and saved.exists()
     assert checkpoint.read_meta(saved)["step"] == 1349  # train_freq 1: a rollout starts at every step
-    assert "resumes from its checkpoint at step 1349" in run.claim_status(job, tmp_path)
+    assert run.claim_status(job, tmp_path).endswith("(its checkpoint is at step 1349)")
     state = checkpoint.load(saved, (job.suite, job.variant, job.env_id, job.seed, job.steps, 500, 1))
     before = [row["return_mean"] for row in state["curve"]["rows"]]
     assert [row["step"] for row in state["curve"]["rows"]] == [500, 1000]
