@@ -14,7 +14,10 @@ Scores are normalised per task, ``(return - random) / (reference - random)`` (th
 - the performance profile, the aggregate figure and the learning curves.
 
 The aggregate takes, for each variant, the tasks and seeds that every variant of the table has finished, so
-that a benchmark still running is summarised on paired runs only; the page says which.
+that a benchmark still running is summarised on paired runs only; the page says which. A stratified bootstrap
+needs as many runs on every task, so where tasks have different numbers of seeds (the discrete suite: 5 on
+CartPole and Acrobot, 3 on LunarLander) the aggregate and the verdict are given twice: on every task at the seeds
+all share, and on the tasks with more seeds at all of theirs.
 """
 
 from __future__ import annotations
@@ -112,13 +115,19 @@ def normalise(value: float, env_id: str, suite: Suite, random_scores: dict[str, 
 
 
 def paired_matrix(
-    runs: list[dict[str, Any]], suite: Suite, names: list[str], random_scores: dict[str, float], key: str = "final"
+    runs: list[dict[str, Any]],
+    suite: Suite,
+    names: list[str],
+    random_scores: dict[str, float],
+    key: str = "final",
+    only: list[str] | None = None,
 ) -> tuple[dict[str, np.ndarray], list[str], list[int]]:
-    """Normalised scores (seeds x tasks) per variant, on the tasks and seeds every variant has finished."""
+    """Normalised scores (seeds x tasks) per variant, on the tasks (of ``only``, when given) and seeds every variant
+    has finished."""
     done = defaultdict(dict)
     for run in runs:
         done[(run["variant"], run["env_id"])][run["seed"]] = run[key]
-    tasks = [t for t in suite.tasks if all(done.get((n, t)) for n in names)]
+    tasks = [t for t in suite.tasks if all(done.get((n, t)) for n in names) and (only is None or t in only)]
     seeds = sorted(set.intersection(*(set(done[(n, t)]) for n in names for t in tasks))) if tasks else []
     tasks = [t for t in tasks if seeds]
     matrices = {
@@ -126,6 +135,19 @@ def paired_matrix(
         for name in names
     }
     return matrices, tasks, seeds
+
+
+def wider_tasks(runs: list[dict[str, Any]], names: list[str], tasks: list[str], seeds: list[int]) -> list[str]:
+    """Of the paired ``tasks``, those on which every variant of ``names`` has more seeds than the ``seeds`` that all
+    tasks share (the discrete suite plans 5 seeds on CartPole and Acrobot, 3 on LunarLander): the ones with the
+    most. A stratified bootstrap needs as many runs on every task, so these are aggregated apart at all their seeds
+    rather than cut to the shorter tasks' seeds; empty when every task has as many."""
+    common = {
+        t: set.intersection(*({r["seed"] for r in runs if r["variant"] == n and r["env_id"] == t} for n in names))
+        for t in tasks
+    }
+    most = max((len(s) for s in common.values()), default=0)
+    return [t for t in tasks if len(common[t]) == most] if most > len(seeds) else []
 
 
 def runs_of(runs: list[dict[str, Any]], suite_name: str) -> list[dict[str, Any]]:
@@ -262,28 +284,20 @@ def aggregate(
 ) -> tuple[str, dict[str, Any]]:
     """IQM and optimality gap with 95% stratified bootstrap CIs, and P(variant > baseline), as markdown.
 
-    Over ``names`` (default: every variant with runs), paired on the tasks and seeds that all of them finished.
+    Over ``names`` (default: every variant with runs), paired on the tasks and seeds that all of them finished;
+    then, where some tasks have more seeds than all share (:func:`wider_tasks`), on those tasks at all their seeds.
     """
-    from rliable import library as rly
-    from rliable import metrics
 
     suite = SUITES[suite_name]
     present = {r["variant"] for r in runs if r["suite"] == suite_name}
     names = [n for n in variant_names(suite, None) if n in present and (names is None or n in names)]
     if suite.baseline not in names or len(names) < 2:
         return "Not enough finished runs for an aggregate yet.", {}
-    matrices, tasks, seeds = paired_matrix(at_budget(runs, suite_name), suite, names, random_scores)
+    runs = at_budget(runs, suite_name)
+    matrices, tasks, seeds = paired_matrix(runs, suite, names, random_scores)
     if not tasks:
         return "No task has finished runs of every variant yet.", {}
-
-    def iqm_and_gap(scores: np.ndarray) -> np.ndarray:
-        return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_optimality_gap(scores)])
-
-    points, intervals = rly.get_interval_estimates(matrices, iqm_and_gap, reps=BOOTSTRAP_REPS, random_state=_rng())
-    pairs = {name: (matrices[name], matrices[suite.baseline]) for name in names if name != suite.baseline}
-    improvement, improvement_ci = rly.get_interval_estimates(
-        pairs, metrics.probability_of_improvement, reps=BOOTSTRAP_REPS, random_state=_rng()
-    )
+    table, stats = _aggregate_table(matrices, names, suite.baseline)
     lines = [
         f"Tasks: {', '.join(tasks)}; seeds {', '.join(map(str, seeds))} ({len(seeds)} per task, paired). "
         f"Score 1 is {suite.reference_label}; 0 the random policy."
@@ -294,7 +308,39 @@ def aggregate(
             else ""
         ),
         "",
-        f"| variant | IQM [95% CI] | optimality gap [95% CI] | P(variant > {suite.baseline}) [95% CI] |",
+        *table,
+    ]
+    wider = wider_tasks(runs, names, tasks, seeds)
+    if wider:
+        matrices, wide_tasks, wide_seeds = paired_matrix(runs, suite, names, random_scores, only=wider)
+        lines += [
+            "",
+            f"The same on the tasks with more seeds, at all of them: {', '.join(wide_tasks)}; seeds "
+            f"{', '.join(map(str, wide_seeds))} ({len(wide_seeds)} per task, paired).",
+            "",
+            *_aggregate_table(matrices, names, suite.baseline)[0],
+        ]
+    return "\n".join(lines), stats
+
+
+def _aggregate_table(
+    matrices: dict[str, np.ndarray], names: list[str], baseline: str
+) -> tuple[list[str], dict[str, Any]]:
+    """The aggregate's markdown table (IQM, optimality gap, P(variant > baseline), rliable's 95% stratified
+    bootstrap CIs) and its statistics, for the figures."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    def iqm_and_gap(scores: np.ndarray) -> np.ndarray:
+        return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_optimality_gap(scores)])
+
+    points, intervals = rly.get_interval_estimates(matrices, iqm_and_gap, reps=BOOTSTRAP_REPS, random_state=_rng())
+    pairs = {name: (matrices[name], matrices[baseline]) for name in names if name != baseline}
+    improvement, improvement_ci = rly.get_interval_estimates(
+        pairs, metrics.probability_of_improvement, reps=BOOTSTRAP_REPS, random_state=_rng()
+    )
+    lines = [
+        f"| variant | IQM [95% CI] | optimality gap [95% CI] | P(variant > {baseline}) [95% CI] |",
         "|---|---|---|---|",
     ]
     for name in names:
@@ -307,7 +353,7 @@ def aggregate(
             prob = "—"
         iqm_text, gap_text = f"{iqm:.3f} [{iqm_low:.3f}, {iqm_high:.3f}]", f"{gap:.3f} [{gap_low:.3f}, {gap_high:.3f}]"
         lines.append(f"| {name} | {iqm_text} | {gap_text} | {prob} |")
-    return "\n".join(lines), {"matrices": matrices, "points": points, "intervals": intervals, "names": names}
+    return lines, {"matrices": matrices, "points": points, "intervals": intervals, "names": names}
 
 
 def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[str, float]) -> str:
@@ -317,11 +363,9 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
     stratified bootstrap CI) on the measure the variant's paper speaks of (:attr:`Variant.claim_measure`: the
     final return, or the AUC for claims about learning faster). Its interval above 0.5: the variant is ahead;
     below 0.5: behind; across 0.5: not told apart at this budget. The tasks on which it is ahead or behind are
-    those where its mean's 95% CI lies wholly above or below the baseline's.
+    those where its mean's 95% CI lies wholly above or below the baseline's. Where some tasks have more seeds
+    than all share (:func:`wider_tasks`), the probability on those tasks at all their seeds follows.
     """
-    from rliable import library as rly
-    from rliable import metrics
-
     suite = SUITES[suite_name]
     planned = {(t, s) for t in suite.tasks for s in suite.seeds[t]}
     runs = at_budget(runs, suite_name)
@@ -340,14 +384,8 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
             continue
         key = variant.claim_measure
         matrices, tasks, seeds = paired_matrix(runs, suite, [name, suite.baseline], random_scores, key=key)
-        point, interval = rly.get_interval_estimates(
-            {name: (matrices[name], matrices[suite.baseline])},
-            metrics.probability_of_improvement,
-            reps=BOOTSTRAP_REPS,
-            random_state=_rng(),
-        )
-        prob, (low, high) = float(np.ravel(point[name])[0]), np.ravel(interval[name])
-        word = "ahead of" if low > 0.5 else "behind" if high < 0.5 else "not told apart from"
+        prob, (low, high) = _probability(matrices, name, suite.baseline)
+        word = _word(low, high)
         ahead, behind = [], []
         for task in tasks:
             mine = _ci([r[key] for r in runs if r["variant"] == name and r["env_id"] == task])
@@ -358,12 +396,40 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
                 behind.append(task)
         where = f" Ahead on {', '.join(ahead) or 'no task'}; behind on {', '.join(behind) or 'no task'}."
         measure = "AUC" if key == "auc" else "final return"
+        wider = wider_tasks(runs, [name, suite.baseline], tasks, seeds)
+        also = ""
+        if wider:
+            wide, wide_tasks, wide_seeds = paired_matrix(runs, suite, [name, suite.baseline], random_scores, key, wider)
+            wide_prob, (wide_low, wide_high) = _probability(wide, name, suite.baseline)
+            also = (
+                f" On {' and '.join(wide_tasks)} at all their {len(wide_seeds)} seeds it is "
+                f"{_word(wide_low, wide_high)} {suite.baseline}: P = {wide_prob:.2f} [{wide_low:.2f}, {wide_high:.2f}]."
+            )
         lines.append(
             f"{head} On the {measure}, {name} is **{word}** {suite.baseline} at this budget: "
             f"P({name} > {suite.baseline}) = {prob:.2f} [{low:.2f}, {high:.2f}] over {len(tasks)} "
-            f"task{'s' * (len(tasks) != 1)} and {len(seeds)} seeds.{where}"
+            f"task{'s' * (len(tasks) != 1)} and {len(seeds)} seeds.{also}{where}"
         )
     return "\n".join(lines)
+
+
+def _probability(matrices: dict[str, np.ndarray], name: str, baseline: str) -> tuple[float, np.ndarray]:
+    """P(name > baseline) and its 95% stratified bootstrap CI (rliable)."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    point, interval = rly.get_interval_estimates(
+        {name: (matrices[name], matrices[baseline])},
+        metrics.probability_of_improvement,
+        reps=BOOTSTRAP_REPS,
+        random_state=_rng(),
+    )
+    return float(np.ravel(point[name])[0]), np.ravel(interval[name])
+
+
+def _word(low: float, high: float) -> str:
+    """The verdict's rule: the CI above 0.5 is ahead, below 0.5 behind, across 0.5 not told apart."""
+    return "ahead of" if low > 0.5 else "behind" if high < 0.5 else "not told apart from"
 
 
 def aggregate_figures(stats: dict[str, Any], stem: str, folder: Path) -> list[Path]:
@@ -469,7 +535,8 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "Verdicts are written per variant once it and the baseline have every planned run (all tasks, all seeds), "
         "by one rule: rliable's probability of improvement over the baseline, on the final return or, for claims "
         "about learning faster, on the AUC; its 95% CI above 0.5 is ahead, below 0.5 behind, across 0.5 not told "
-        "apart. The runs are made in the order SB3 SAC, ERE and PER+ERE; then SQL, Tsallis and DSPG; then bf16 "
+        "apart. Where tasks have different numbers of seeds (the discrete suite), aggregates and verdicts are given "
+        "on every task at the seeds all share, then on the tasks with more seeds at all of theirs. The runs are made in the order SB3 SAC, ERE and PER+ERE; then SQL, Tsallis and DSPG; then bf16 "
         "(bf16 on HalfCheetah and Hopper, the `precision_pybullet` comparison, ahead of the others). "
         "A suite in parts has one aggregate per part (its variants and the baseline, paired on the tasks and seeds "
         "they all finished), so that a part still under way does not narrow the others.",

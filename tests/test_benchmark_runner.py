@@ -155,6 +155,15 @@ def test_verdicts_follow_one_rule_and_wait_for_the_whole_grid(tmp_path):
     sacd = next(line for line in text.splitlines() if line.startswith("- **SACD**"))
     assert "**ahead of** DQN" in sacd and "P(SACD > DQN) = 1.00 [1.00, 1.00]" in sacd
     assert "Ahead on CartPole-v1, Acrobot-v1, LunarLander-v3; behind on no task." in sacd
+    # 5 seeds on CartPole and Acrobot, 3 on LunarLander: the 3 tasks at seeds 0-2, then the two at all 5, not cut
+    assert "over 3 tasks and 3 seeds" in sacd
+    assert "On CartPole-v1 and Acrobot-v1 at all their 5 seeds it is ahead of DQN: P = 1.00 [1.00, 1.00]." in sacd
+    runs = report.read_runs(tmp_path)
+    aggregate, _ = report.aggregate(runs, "discrete", random_scores, ["DQN", "SACD", "QR-DQN"])
+    assert "Tasks: CartPole-v1, Acrobot-v1, LunarLander-v3; seeds 0, 1, 2 (3 per task, paired)" in aggregate
+    assert "at all of them: CartPole-v1, Acrobot-v1; seeds 0, 1, 2, 3, 4 (5 per task, paired)" in aggregate
+    assert aggregate.count("| SACD | ") == 2
+    assert report.wider_tasks(runs, ["DQN", "SACD"], ["CartPole-v1", "Acrobot-v1"], [0, 1, 2, 3, 4]) == []
     assert "- **SoftDQN**" in text and "Verdict pending: 12 planned runs" in text
     assert "QR-DQN" not in text  # no claim of its own: rl_zoo3's tuned baseline variant
     # the same returns in another seed order: the interval crosses 0.5
