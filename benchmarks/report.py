@@ -536,7 +536,8 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "by one rule: rliable's probability of improvement over the baseline, on the final return or, for claims "
         "about learning faster, on the AUC; its 95% CI above 0.5 is ahead, below 0.5 behind, across 0.5 not told "
         "apart. Where tasks have different numbers of seeds (the discrete suite), aggregates and verdicts are given "
-        "on every task at the seeds all share, then on the tasks with more seeds at all of theirs. The runs are made in the order SB3 SAC, ERE and PER+ERE; then SQL, Tsallis and DSPG; then bf16 "
+        "on every task at the seeds all share, then on the tasks with more seeds at all of theirs. "
+        "The runs are made in the order SB3 SAC, ERE and PER+ERE; then SQL, Tsallis and DSPG; then bf16 "
         "(bf16 on HalfCheetah and Hopper, the `precision_pybullet` comparison, ahead of the others). "
         "A suite in parts has one aggregate per part (its variants and the baseline, paired on the tasks and seeds "
         "they all finished), so that a part still under way does not narrow the others.",
