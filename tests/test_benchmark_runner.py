@@ -105,6 +105,18 @@ def test_the_task_table_says_which_cpus_its_speeds_come_from(tmp_path):
     assert "Runs: 2 on EPYC; 1 on Xeon; 1 on a CPU not recorded." in text
     # the speed column keeps each kind of CPU apart: no median mixes a slow CPU's runs with a fast one's
     assert "| 150 (CPU not recorded, 1); 100 (EPYC, 2); 200 (Xeon, 1) |" in text
+    # a run resumed on another kind of CPU (the CPU is recorded per row): its speed joins no CPU's median
+    _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 4, 20_000, [-1200, -150], cpu="EPYC", speed=95)
+    path = run.Job("precision", "SB3 SAC", "Pendulum-v1", 4, 20_000).path(tmp_path)
+    with open(path, newline="") as file:
+        rows = list(csv.DictReader(file))
+    rows[-1]["cpu"] = "Xeon"
+    with open(path, "w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=run.FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    text = report.task_tables(report.read_runs(tmp_path), "precision")
+    assert "1 on several CPUs (EPYC + Xeon)" in text and "100 (EPYC, 2)" in text
 
 
 def test_one_set_of_runs_gets_one_interval_wherever_it_is_shown():
