@@ -287,7 +287,6 @@ def aggregate(
     Over ``names`` (default: every variant with runs), paired on the tasks and seeds that all of them finished;
     then, where some tasks have more seeds than all share (:func:`wider_tasks`), on those tasks at all their seeds.
     """
-
     suite = SUITES[suite_name]
     present = {r["variant"] for r in runs if r["suite"] == suite_name}
     names = [n for n in variant_names(suite, None) if n in present and (names is None or n in names)]

@@ -229,13 +229,14 @@ def run_job(job: Job, out: Path, eval_freq: int, eval_episodes: int, claimed: bo
     callbacks: list[BaseCallback] = [curve]
     saved = checkpoint.checkpoint_path(job.path(out))
     identity = (job.suite, job.variant, job.env_id, job.seed, job.steps, eval_freq, eval_episodes)
-    resume = saved.exists() and checkpoint.unsupported(model) is None
+    checkpointed = checkpoint.unsupported(model) is None
+    resume = checkpointed and saved.exists()
     if resume:
         try:
             checkpoint.restore_run_state(model, curve, checkpoint.load(saved, identity))
         except checkpoint.CheckpointError as error:  # the file is kept: deleting it is the user's call
             raise RuntimeError(f"cannot resume from {saved}: {error} (delete it to start the run afresh)") from error
-    if checkpoint.unsupported(model) is None:
+    if checkpointed:
         callbacks.append(checkpoint.Checkpoints(saved, identity, curve))
     if model.num_timesteps < job.steps:
         model.learn(job.steps - model.num_timesteps, callback=callbacks, reset_num_timesteps=not resume)
