@@ -299,7 +299,8 @@ def aggregate(
     table, stats = _aggregate_table(matrices, names, suite.baseline)
     lines = [
         f"Tasks: {', '.join(tasks)}; seeds {', '.join(map(str, seeds))} ({len(seeds)} per task, paired). "
-        f"Score 1 is {suite.reference_label}; 0 the random policy."
+        f"Each score is a run's normalised final return: 1 is {suite.reference_label}; 0 the random policy "
+        "(a verdict on learning faster uses the AUC instead, so its P can differ from this table's)."
         + (
             f" **Only {len(seeds)} seed(s) per task so far: the intervals and probabilities are not yet meaningful**"
             " (the plan is 5 seeds; 3 on LunarLander)."
