@@ -299,8 +299,12 @@ def aggregate(
     table, stats = _aggregate_table(matrices, names, suite.baseline)
     lines = [
         f"Tasks: {', '.join(tasks)}; seeds {', '.join(map(str, seeds))} ({len(seeds)} per task, paired). "
-        f"Each score is a run's normalised final return: 1 is {suite.reference_label}; 0 the random policy "
-        "(a verdict on learning faster uses the AUC instead, so its P can differ from this table's)."
+        f"Each score is a run's normalised final return: 1 is {suite.reference_label}; 0 the random policy."
+        + (
+            " A verdict on learning faster uses the AUC instead, so its P can differ from this table's."
+            if any(suite.variants[n].claim_measure == "auc" for n in names if n != suite.baseline)
+            else ""
+        )
         + (
             f" **Only {len(seeds)} seed(s) per task so far: the intervals and probabilities are not yet meaningful**"
             " (the plan is 5 seeds; 3 on LunarLander)."

@@ -148,6 +148,7 @@ def test_report_normalises_pairs_runs_and_aggregates_with_rliable(tmp_path):
     assert "| SACD | 1.000 [1.000, 1.000]" in text
     assert "| DQN | 0.500 [0.500, 0.500]" in text
     assert "1.00 [1.00, 1.00]" in text  # SACD beats DQN on every pair: P(SACD > DQN) = 1
+    assert "normalised final return" in text and "AUC" not in text  # no discrete verdict reads the AUC
     assert "AUC" in report.task_tables(runs, "discrete")
     assert variant_names(suite, None)[0] == "DQN"
 
@@ -240,8 +241,14 @@ def test_each_part_is_aggregated_apart_so_a_part_under_way_narrows_no_other(tmp_
     assert groups == [(1, ["SB3 SAC", "MaxEntSAC ERE"]), (3, ["SB3 SAC", "MaxEntSAC bf16"])]  # part 2: no run yet
     first, _ = report.aggregate(runs, "pybullet", random_scores, groups[0][1])
     assert first.startswith(f"Tasks: {', '.join(suite.tasks)}; seeds 0, 1, 2") and "bf16" not in first
+    assert "uses the AUC instead" in first  # ERE's verdict reads the AUC, this table the final return
     third, _ = report.aggregate(runs, "pybullet", random_scores, groups[1][1])
     assert third.startswith("Tasks: HalfCheetahBulletEnv-v0, HopperBulletEnv-v0;") and "ERE" not in third
+    assert "AUC" not in third  # bf16's claim is on the final return
+    for seed in (0, 1, 2):  # the tuned entry's claim is on the final return; its baseline's (ERE's) is not
+        _fake_run(tmp_path, "tuning", "MaxEntSAC ERE tuned", "HalfCheetahBulletEnv-v0", seed, 100_000, [0, 300])
+    tuning, _ = report.aggregate(report.runs_of(report.read_runs(tmp_path), "tuning"), "tuning", random_scores)
+    assert "| MaxEntSAC ERE tuned |" in tuning and "AUC" not in tuning
     # the same runs serve the two-task precision suite, which borrows both variants: its jobs are the pybullet
     # suite's, and its verdict waits for those two tasks only (2 seeds of each are missing here)
     jobs = run.plan("precision_pybullet", None, None, None, None)
