@@ -57,6 +57,8 @@ def test_a_run_writes_its_curve_and_a_finished_run_is_never_repeated(tmp_path, c
 
 
 def _fake_run(folder, suite, variant, env_id, seed, steps, returns, cpu="", speed=100):
+    """One run's CSV; ``cpu`` is one CPU for every row, or a list of one per row (a run resumed elsewhere)."""
+    cpus = [cpu] * len(returns) if isinstance(cpu, str) else cpu
     path = run.Job(suite, variant, env_id, seed, steps).path(folder)
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as file:
@@ -76,7 +78,7 @@ def _fake_run(folder, suite, variant, env_id, seed, steps, returns, cpu="", spee
                     cpu_seconds=1,
                     env_steps_per_cpu_second=speed,
                     wall_seconds=1,
-                    cpu=cpu,
+                    cpu=cpus[i],
                 )
             )
 
@@ -106,15 +108,7 @@ def test_the_task_table_says_which_cpus_its_speeds_come_from(tmp_path):
     # the speed column keeps each kind of CPU apart: no median mixes a slow CPU's runs with a fast one's
     assert "| 150 (CPU not recorded, 1); 100 (EPYC, 2); 200 (Xeon, 1) |" in text
     # a run resumed on another kind of CPU (the CPU is recorded per row): its speed joins no CPU's median
-    _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 4, 20_000, [-1200, -150], cpu="EPYC", speed=95)
-    path = run.Job("precision", "SB3 SAC", "Pendulum-v1", 4, 20_000).path(tmp_path)
-    with open(path, newline="") as file:
-        rows = list(csv.DictReader(file))
-    rows[-1]["cpu"] = "Xeon"
-    with open(path, "w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=run.FIELDS)
-        writer.writeheader()
-        writer.writerows(rows)
+    _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 4, 20_000, [-1200, -150], ["EPYC", "Xeon"], 95)
     text = report.task_tables(report.read_runs(tmp_path), "precision")
     assert "1 on several CPUs (EPYC + Xeon)" in text and "100 (EPYC, 2)" in text
 
