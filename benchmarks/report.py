@@ -17,7 +17,9 @@ The aggregate takes, for each variant, the tasks and seeds that every variant of
 that a benchmark still running is summarised on paired runs only; the page says which. A stratified bootstrap
 needs as many runs on every task, so where tasks have different numbers of seeds (the discrete suite: 5 on
 CartPole and Acrobot, 3 on LunarLander) the aggregate and the verdict are given twice: on every task at the seeds
-all share, and on the tasks with more seeds at all of theirs.
+all share, and on the tasks with more seeds at all of theirs. A variant that has not finished a task the baseline
+has (QR-DQN's LunarLander runs outlast a session on a 2-core CPU) would narrow the table to the tasks it has, so
+the aggregate is given again without it, on every task.
 """
 
 from __future__ import annotations
@@ -285,7 +287,9 @@ def aggregate(
     """IQM and optimality gap with 95% stratified bootstrap CIs, and P(variant > baseline), as markdown.
 
     Over ``names`` (default: every variant with runs), paired on the tasks and seeds that all of them finished;
-    then, where some tasks have more seeds than all share (:func:`wider_tasks`), on those tasks at all their seeds.
+    then, where some tasks have more seeds than all share (:func:`wider_tasks`), on those tasks at all their seeds;
+    then, where some variants lack a task that the baseline has (:func:`variants_on_every_task`), the others on
+    every task.
     """
     suite = SUITES[suite_name]
     present = {r["variant"] for r in runs if r["suite"] == suite_name}
@@ -305,12 +309,7 @@ def aggregate(
             if any(suite.variants[n].claim_measure == "auc" for n in names if n != suite.baseline)
             else ""
         )
-        + (
-            f" **Only {len(seeds)} seed(s) per task so far: the intervals and probabilities are not yet meaningful**"
-            " (the plan is 5 seeds; 3 on LunarLander)."
-            if len(seeds) < 3
-            else ""
-        ),
+        + _few_seeds(seeds),
         "",
         *table,
     ]
@@ -324,7 +323,43 @@ def aggregate(
             "",
             *_aggregate_table(matrices, names, suite.baseline)[0],
         ]
+    complete, lacking = variants_on_every_task(runs, suite, names)
+    if len(complete) > 1 and lacking:
+        matrices, full_tasks, full_seeds = paired_matrix(runs, suite, complete, random_scores)
+        if len(full_tasks) > len(tasks):
+            lines += [
+                "",
+                f"The same on every task of {suite.baseline}, without "
+                + "; ".join(f"{name} (no run on {', '.join(missing)} yet)" for name, missing in lacking.items())
+                + f": {', '.join(full_tasks)}; seeds {', '.join(map(str, full_seeds))} ({len(full_seeds)} per task, "
+                "paired)." + _few_seeds(full_seeds),
+                "",
+                *_aggregate_table(matrices, complete, suite.baseline)[0],
+            ]
     return "\n".join(lines), stats
+
+
+def _few_seeds(seeds: list[int]) -> str:
+    if len(seeds) >= 3:
+        return ""
+    return (
+        f" **Only {len(seeds)} seed(s) per task so far: the intervals and probabilities are not yet meaningful**"
+        " (the plan is 5 seeds; 3 on LunarLander)."
+    )
+
+
+def variants_on_every_task(
+    runs: list[dict[str, Any]], suite: Suite, names: list[str]
+) -> tuple[list[str], dict[str, list[str]]]:
+    """Of ``names``, those with runs on every task the baseline has runs on, and the others with the tasks they lack.
+
+    A variant missing a task (a run longer than a session on this CPU, not yet made) would narrow the paired
+    aggregate to the tasks it has, for every variant: :func:`aggregate` adds the aggregate of the others on all the
+    baseline's tasks, so that the missing runs hide no finished task."""
+    has = {(r["variant"], r["env_id"]) for r in runs}
+    tasks = [t for t in suite.tasks if (suite.baseline, t) in has]
+    lacking = {n: [t for t in tasks if (n, t) not in has] for n in names}
+    return [n for n in names if not lacking[n]], {n: missing for n, missing in lacking.items() if missing}
 
 
 def _aggregate_table(
@@ -540,7 +575,8 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "by one rule: rliable's probability of improvement over the baseline, on the final return or, for claims "
         "about learning faster, on the AUC; its 95% CI above 0.5 is ahead, below 0.5 behind, across 0.5 not told "
         "apart. Where tasks have different numbers of seeds (the discrete suite), aggregates and verdicts are given "
-        "on every task at the seeds all share, then on the tasks with more seeds at all of theirs. "
+        "on every task at the seeds all share, then on the tasks with more seeds at all of theirs. Where a variant "
+        "has not finished a task that the others have, the aggregate is given again without it, on every task. "
         "The runs are made in the order SB3 SAC, ERE and PER+ERE; then SQL, Tsallis and DSPG; then bf16 "
         "(bf16 on HalfCheetah and Hopper, the `precision_pybullet` comparison, ahead of the others). "
         "A suite in parts has one aggregate per part (its variants and the baseline, paired on the tasks and seeds "

@@ -171,6 +171,24 @@ def test_verdicts_follow_one_rule_and_wait_for_the_whole_grid(tmp_path):
     assert "at all of them: CartPole-v1, Acrobot-v1; seeds 0, 1, 2, 3, 4 (5 per task, paired)" in aggregate
     assert aggregate.count("| SACD | ") == 2
     assert report.wider_tasks(runs, ["DQN", "SACD"], ["CartPole-v1", "Acrobot-v1"], [0, 1, 2, 3, 4]) == []
+    assert "without" not in aggregate  # every variant has every task
+    # QR-DQN without LunarLander narrows the table to the two other tasks; the others are then shown on all three
+    for seed in suite.seeds["LunarLander-v3"]:
+        run.Job("discrete", "QR-DQN", "LunarLander-v3", seed, 200_000).path(tmp_path).unlink()
+    runs = report.read_runs(tmp_path)
+    assert report.variants_on_every_task(runs, suite, ["DQN", "SACD", "QR-DQN"]) == (
+        ["DQN", "SACD"],
+        {"QR-DQN": ["LunarLander-v3"]},
+    )
+    aggregate, _ = report.aggregate(runs, "discrete", random_scores, ["DQN", "SACD", "QR-DQN"])
+    assert aggregate.startswith("Tasks: CartPole-v1, Acrobot-v1; seeds 0, 1, 2, 3, 4 (5 per task, paired)")
+    assert (
+        "The same on every task of DQN, without QR-DQN (no run on LunarLander-v3 yet): CartPole-v1, Acrobot-v1, "
+        "LunarLander-v3; seeds 0, 1, 2 (3 per task, paired)." in aggregate
+    )
+    assert aggregate.count("| SACD | ") == 2 and aggregate.count("| QR-DQN | ") == 1
+    last = aggregate.splitlines()[-1]  # the three-task table's last row: SACD ahead of DQN on every pair
+    assert last.startswith("| SACD | ") and last.endswith("| 1.00 [1.00, 1.00] |")
     assert "- **SoftDQN**" in text and "Verdict pending: 12 planned runs" in text
     assert "QR-DQN" not in text  # no claim of its own: rl_zoo3's tuned baseline variant
     # the same returns in another seed order: the interval crosses 0.5
