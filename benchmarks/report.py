@@ -548,7 +548,8 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "score. A run cut short (a session's end, a killed process) resumes from its checkpoint, taken every 10 "
         "minutes: weights, optimizers, replay buffer, counters and RNG states come back, and a new episode starts "
         "where the simulator's state was lost (the cut is stored as a truncation); each CSV's `resumed` column "
-        "counts its resumes. Aggregates: rliable's IQM and optimality gap with 95% stratified bootstrap CIs "
+        "counts its resumes. Checkpoints are not committed, so a run resumes only where its results folder is kept. "
+        "Aggregates: rliable's IQM and optimality gap with 95% stratified bootstrap CIs "
         f"({BOOTSTRAP_REPS} resamples) and the probability of improvement over the baseline.",
         "",
         "Random-policy returns: " + ", ".join(f"{k} {v:.1f}" for k, v in random_scores.items()) + ".",
