@@ -373,11 +373,15 @@ def _aggregate_table(
     def iqm_and_gap(scores: np.ndarray) -> np.ndarray:
         return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_optimality_gap(scores)])
 
-    points, intervals = rly.get_interval_estimates(matrices, iqm_and_gap, reps=BOOTSTRAP_REPS, random_state=_rng())
-    pairs = {name: (matrices[name], matrices[baseline]) for name in names if name != baseline}
-    improvement, improvement_ci = rly.get_interval_estimates(
-        pairs, metrics.probability_of_improvement, reps=BOOTSTRAP_REPS, random_state=_rng()
-    )
+    # each variant and each pair bootstrapped on its own (as the verdicts do): in one call, one's resamples depend on
+    # those drawn before it, so the same runs would read another interval in a table with other variants
+    points, intervals = {}, {}
+    for name in names:
+        point, interval = rly.get_interval_estimates(
+            {name: matrices[name]}, iqm_and_gap, reps=BOOTSTRAP_REPS, random_state=_rng()
+        )
+        points[name], intervals[name] = point[name], interval[name]
+    improvement = {name: _probability(matrices, name, baseline) for name in names if name != baseline}
     lines = [
         f"| variant | IQM [95% CI] | optimality gap [95% CI] | P(variant > {baseline}) [95% CI] |",
         "|---|---|---|---|",
@@ -385,9 +389,9 @@ def _aggregate_table(
     for name in names:
         iqm, gap = points[name]
         (iqm_low, gap_low), (iqm_high, gap_high) = intervals[name]
-        if name in pairs:
-            low, high = np.ravel(improvement_ci[name])
-            prob = f"{float(np.ravel(improvement[name])[0]):.2f} [{low:.2f}, {high:.2f}]"
+        if name in improvement:
+            point, (low, high) = improvement[name]
+            prob = f"{point:.2f} [{low:.2f}, {high:.2f}]"
         else:
             prob = "—"
         iqm_text, gap_text = f"{iqm:.3f} [{iqm_low:.3f}, {iqm_high:.3f}]", f"{gap:.3f} [{gap_low:.3f}, {gap_high:.3f}]"

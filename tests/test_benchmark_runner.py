@@ -189,6 +189,13 @@ def test_verdicts_follow_one_rule_and_wait_for_the_whole_grid(tmp_path):
     assert aggregate.count("| SACD | ") == 2 and aggregate.count("| QR-DQN | ") == 1
     last = aggregate.splitlines()[-1]  # the three-task table's last row: SACD ahead of DQN on every pair
     assert last.startswith("| SACD | ") and last.endswith("| 1.00 [1.00, 1.00] |")
+    # a variant's intervals do not depend on the other variants of its table; its P is the one its verdict reads
+    scores = {name: np.random.default_rng(i).normal(size=(5, 3)) for i, name in enumerate(["base", "a", "b"])}
+    both, _ = report._aggregate_table(scores, ["base", "a", "b"], "base")
+    alone, _ = report._aggregate_table({k: scores[k] for k in ("base", "b")}, ["base", "b"], "base")
+    assert both[-1] == alone[-1] and both[2] == alone[2]
+    point, (low, high) = report._probability(scores, "b", "base")
+    assert both[-1].endswith(f"| {point:.2f} [{low:.2f}, {high:.2f}] |") and low < point < high
     assert "- **SoftDQN**" in text and "Verdict pending: 12 planned runs" in text
     assert "QR-DQN" not in text  # no claim of its own: rl_zoo3's tuned baseline variant
     # the same returns in another seed order: the interval crosses 0.5
