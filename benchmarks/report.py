@@ -309,7 +309,7 @@ def aggregate(
             if any(suite.variants[n].claim_measure == "auc" for n in names if n != suite.baseline)
             else ""
         )
-        + _few_seeds(seeds),
+        + _few_seeds(seeds, suite),
         "",
         *table,
     ]
@@ -332,19 +332,28 @@ def aggregate(
                 f"The same on every task of {suite.baseline}, without "
                 + "; ".join(f"{name} (no run on {', '.join(missing)} yet)" for name, missing in lacking.items())
                 + f": {', '.join(full_tasks)}; seeds {', '.join(map(str, full_seeds))} ({len(full_seeds)} per task, "
-                "paired)." + _few_seeds(full_seeds),
+                "paired)." + _few_seeds(full_seeds, suite),
                 "",
                 *_aggregate_table(matrices, complete, suite.baseline)[0],
             ]
     return "\n".join(lines), stats
 
 
-def _few_seeds(seeds: list[int]) -> str:
+def _few_seeds(seeds: list[int], suite: Suite) -> str:
+    """The caption's warning where fewer than 3 seeds per task are paired so far, with the suite's plan."""
     if len(seeds) >= 3:
         return ""
+    planned = defaultdict(list)
+    for env_id, plan in suite.seeds.items():
+        planned[len(plan)].append(env_id)
+    plan = (
+        f"{next(iter(planned))} seeds"
+        if len(planned) == 1
+        else ", ".join(f"{n} seeds on {' and '.join(tasks)}" for n, tasks in planned.items())
+    )
     return (
-        f" **Only {len(seeds)} seed(s) per task so far: the intervals and probabilities are not yet meaningful**"
-        " (the plan is 5 seeds; 3 on LunarLander)."
+        f" **Only {len(seeds)} seed{'s' * (len(seeds) != 1)} per task so far: the intervals and probabilities are not"
+        f" yet meaningful** (the plan is {plan})."
     )
 
 

@@ -187,6 +187,13 @@ def test_verdicts_follow_one_rule_and_wait_for_the_whole_grid(tmp_path):
         "LunarLander-v3; seeds 0, 1, 2 (3 per task, paired)." in aggregate
     )
     assert aggregate.count("| SACD | ") == 2 and aggregate.count("| QR-DQN | ") == 1
+    assert report._few_seeds([0, 1, 2], suite) == ""
+    assert report._few_seeds([0], suite) == (
+        " **Only 1 seed per task so far: the intervals and probabilities are not yet meaningful** (the plan is 5 "
+        "seeds on CartPole-v1 and Acrobot-v1, 3 seeds on LunarLander-v3)."
+    )
+    two = report._few_seeds([0, 1], SUITES["pybullet"])
+    assert two.startswith(" **Only 2 seeds per task") and two.endswith("(the plan is 5 seeds).")
     last = aggregate.splitlines()[-1]  # the three-task table's last row: SACD ahead of DQN on every pair
     assert last.startswith("| SACD | ") and last.endswith("| 1.00 [1.00, 1.00] |")
     # a variant's intervals do not depend on the other variants of its table; its P is the one its verdict reads
