@@ -173,19 +173,27 @@ def at_budget(runs: list[dict[str, Any]], suite_name: str) -> list[dict[str, Any
     return [r for r in runs if r["suite"] == suite_name and r["n_timesteps"] == suite.tasks.get(r["env_id"])]
 
 
+def _bootstrap(data: Any, statistic: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``statistic`` of ``data`` (a score matrix, or a pair of them) and its 95% CI: rliable's stratified bootstrap of
+    that one entry, from a reseeded generator (:func:`_rng`). Each entry has a call of its own: in one call, an
+    entry's resamples depend on those drawn before it, so the same runs would read another interval in a table with
+    other variants."""
+    from rliable import library as rly
+
+    point, interval = rly.get_interval_estimates({"x": data}, statistic, reps=BOOTSTRAP_REPS, random_state=_rng())
+    return point["x"], interval["x"]
+
+
 def _ci(values: list[float]) -> tuple[float, float, float]:
     """Mean and its 95% percentile-bootstrap interval over seeds (rliable's bootstrap on one task)."""
-    from rliable import library as rly
     from rliable import metrics
 
     scores = np.asarray(values, dtype=float).reshape(-1, 1)
     if len(values) < 2:
         return float(scores.mean()), float("nan"), float("nan")
-    point, interval = rly.get_interval_estimates(
-        {"x": scores}, metrics.aggregate_mean, reps=BOOTSTRAP_REPS, random_state=_rng()
-    )
-    low, high = np.ravel(interval["x"])
-    return float(np.ravel(point["x"])[0]), float(low), float(high)
+    point, interval = _bootstrap(scores, metrics.aggregate_mean)
+    low, high = np.ravel(interval)
+    return float(np.ravel(point)[0]), float(low), float(high)
 
 
 def _fmt(mean: float, low: float, high: float) -> str:
@@ -376,20 +384,15 @@ def _aggregate_table(
 ) -> tuple[list[str], dict[str, Any]]:
     """The aggregate's markdown table (IQM, optimality gap, P(variant > baseline), rliable's 95% stratified
     bootstrap CIs) and its statistics, for the figures."""
-    from rliable import library as rly
     from rliable import metrics
 
     def iqm_and_gap(scores: np.ndarray) -> np.ndarray:
         return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_optimality_gap(scores)])
 
-    # each variant and each pair bootstrapped on its own (as the verdicts do): in one call, one's resamples depend on
-    # those drawn before it, so the same runs would read another interval in a table with other variants
+    # each variant and each pair bootstrapped on its own, as the verdicts are (:func:`_bootstrap`)
     points, intervals = {}, {}
     for name in names:
-        point, interval = rly.get_interval_estimates(
-            {name: matrices[name]}, iqm_and_gap, reps=BOOTSTRAP_REPS, random_state=_rng()
-        )
-        points[name], intervals[name] = point[name], interval[name]
+        points[name], intervals[name] = _bootstrap(matrices[name], iqm_and_gap)
     improvement = {name: _probability(matrices, name, baseline) for name in names if name != baseline}
     lines = [
         f"| variant | IQM [95% CI] | optimality gap [95% CI] | P(variant > {baseline}) [95% CI] |",
@@ -467,16 +470,10 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
 
 def _probability(matrices: dict[str, np.ndarray], name: str, baseline: str) -> tuple[float, np.ndarray]:
     """P(name > baseline) and its 95% stratified bootstrap CI (rliable)."""
-    from rliable import library as rly
     from rliable import metrics
 
-    point, interval = rly.get_interval_estimates(
-        {name: (matrices[name], matrices[baseline])},
-        metrics.probability_of_improvement,
-        reps=BOOTSTRAP_REPS,
-        random_state=_rng(),
-    )
-    return float(np.ravel(point[name])[0]), np.ravel(interval[name])
+    point, interval = _bootstrap((matrices[name], matrices[baseline]), metrics.probability_of_improvement)
+    return float(np.ravel(point)[0]), np.ravel(interval)
 
 
 def _word(low: float, high: float) -> str:
