@@ -327,7 +327,7 @@ def aggregate(
         lines += [
             "",
             f"The same on the tasks with more seeds, at all of them: {', '.join(wide_tasks)}; seeds "
-            f"{', '.join(map(str, wide_seeds))} ({len(wide_seeds)} per task, paired).",
+            f"{', '.join(map(str, wide_seeds))} ({len(wide_seeds)} per task, paired)." + _few_seeds(wide_seeds, suite),
             "",
             *_aggregate_table(matrices, names, suite.baseline)[0],
         ]
