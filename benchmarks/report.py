@@ -310,7 +310,7 @@ def aggregate(
         return "No task has finished runs of every variant yet.", {}
     table, stats = _aggregate_table(matrices, names, suite.baseline)
     lines = [
-        f"Tasks: {', '.join(tasks)}; seeds {', '.join(map(str, seeds))} ({len(seeds)} per task, paired). "
+        f"Tasks: {_pairing(tasks, seeds)} "
         f"Each score is a run's normalised final return: 1 is {suite.reference_label}; 0 the random policy."
         + (
             " A verdict on learning faster uses the AUC instead, so its P can differ from this table's."
@@ -326,8 +326,8 @@ def aggregate(
         matrices, wide_tasks, wide_seeds = paired_matrix(runs, suite, names, random_scores, only=wider)
         lines += [
             "",
-            f"The same on the tasks with more seeds, at all of them: {', '.join(wide_tasks)}; seeds "
-            f"{', '.join(map(str, wide_seeds))} ({len(wide_seeds)} per task, paired)." + _few_seeds(wide_seeds, suite),
+            f"The same on the tasks with more seeds, at all of them: {_pairing(wide_tasks, wide_seeds)}"
+            + _few_seeds(wide_seeds, suite),
             "",
             *_aggregate_table(matrices, names, suite.baseline)[0],
         ]
@@ -339,12 +339,17 @@ def aggregate(
                 "",
                 f"The same on every task of {suite.baseline}, without "
                 + "; ".join(f"{name} (no run on {', '.join(missing)} yet)" for name, missing in lacking.items())
-                + f": {', '.join(full_tasks)}; seeds {', '.join(map(str, full_seeds))} ({len(full_seeds)} per task, "
-                "paired)." + _few_seeds(full_seeds, suite),
+                + f": {_pairing(full_tasks, full_seeds)}"
+                + _few_seeds(full_seeds, suite),
                 "",
                 *_aggregate_table(matrices, complete, suite.baseline)[0],
             ]
     return "\n".join(lines), stats
+
+
+def _pairing(tasks: list[str], seeds: list[int]) -> str:
+    """The caption's tasks and the seeds paired on each of them."""
+    return f"{', '.join(tasks)}; seeds {', '.join(map(str, seeds))} ({len(seeds)} per task, paired)."
 
 
 def _few_seeds(seeds: list[int], suite: Suite) -> str:
