@@ -221,7 +221,10 @@ def speed_note(runs: list[dict[str, Any]]) -> str:
     where = "; ".join(
         f"{count} on {cpu or 'a CPU not recorded'}" for cpu, count in sorted(counts.items(), key=lambda item: -item[1])
     )
-    return f"Runs: {where}. The speeds (median per variant, one torch thread) compare only runs on one kind of CPU."
+    return (
+        f"Runs: {where}. The speeds (median per variant, one torch thread) compare only runs on one kind of CPU, "
+        "and even there only roughly: on a shared host one configuration's speed moves between sessions."
+    )
 
 
 def speed_cell(group: list[dict[str, Any]]) -> str:
