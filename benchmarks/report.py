@@ -298,7 +298,8 @@ def aggregate(
     """IQM and optimality gap with 95% stratified bootstrap CIs, and P(variant > baseline), as markdown.
 
     Over ``names`` (default: every variant with runs), paired on the tasks and seeds that all of them finished;
-    then, where some tasks have more seeds than all share (:func:`wider_tasks`), on those tasks at all their seeds;
+    then, where two or more tasks have more seeds than all share (:func:`wider_tasks`), on those tasks at all their
+    seeds (one such task is only named: its own table shows it);
     then, where some variants lack a task that the baseline has (:func:`variants_on_every_task`), the others on
     every task.
     """
@@ -325,7 +326,10 @@ def aggregate(
         *table,
     ]
     wider = wider_tasks(runs, names, tasks, seeds)
-    if wider:
+    if len(wider) == 1:
+        # an aggregate over one task is that task's table again, with intervals from its few seeds alone
+        lines += ["", f"Only {wider[0]} has more paired seeds so far; its task table shows them."]
+    elif wider:
         matrices, wide_tasks, wide_seeds = paired_matrix(runs, suite, names, random_scores, only=wider)
         lines += [
             "",

@@ -396,3 +396,26 @@ def test_listing_into_a_reader_that_goes_away_ends_quietly(tmp_path, run_into_a_
     result = run_into_a_gone_reader(["benchmarks.run", "--suite", "pybullet", "--list", "--out", str(tmp_path)], 300)
     assert result.returncode == 1
     assert b"Traceback" not in result.stderr and b"BrokenPipe" not in result.stderr
+
+
+def test_one_task_with_more_seeds_is_named_not_aggregated_alone(tmp_path):
+    """An aggregate over a single task would only repeat its task table, with intervals from its few seeds."""
+    random_scores = {"CartPole-v1": 20.0, "Acrobot-v1": -500.0}
+    for variant, gain in (("DQN", 10), ("SACD", 100)):
+        for seed in range(5):
+            _fake_run(tmp_path, "discrete", variant, "CartPole-v1", seed, 50_000, [20, 20 + gain + seed])
+        for seed in range(3):
+            _fake_run(tmp_path, "discrete", variant, "Acrobot-v1", seed, 100_000, [-500, -500 + gain + seed])
+    runs = report.read_runs(tmp_path)
+    text, _ = report.aggregate(runs, "discrete", random_scores)
+    assert text.startswith("Tasks: CartPole-v1, Acrobot-v1; seeds 0, 1, 2 (3 per task, paired)")
+    assert "Only CartPole-v1 has more paired seeds so far; its task table shows them." in text
+    assert "at all of them" not in text and text.count("| SACD | ") == 1
+    # with a second task at as many seeds, the two are aggregated at all their seeds
+    for variant, gain in (("DQN", 10), ("SACD", 100)):
+        for seed in (3, 4):
+            _fake_run(tmp_path, "discrete", variant, "Acrobot-v1", seed, 100_000, [-500, -500 + gain + seed])
+        _fake_run(tmp_path, "discrete", variant, "LunarLander-v3", 0, 200_000, [-180, -180 + gain])
+    text, _ = report.aggregate(report.read_runs(tmp_path), "discrete", {**random_scores, "LunarLander-v3": -180.0})
+    assert "at all of them: CartPole-v1, Acrobot-v1; seeds 0, 1, 2, 3, 4 (5 per task, paired)" in text
+    assert "has more paired seeds" not in text and text.count("| SACD | ") == 2
