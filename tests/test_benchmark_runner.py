@@ -271,13 +271,19 @@ def test_each_part_is_aggregated_apart_so_a_part_under_way_narrows_no_other(tmp_
     third, _ = report.aggregate(runs, "pybullet", random_scores, groups[1][1])
     assert third.startswith("Tasks: HalfCheetahBulletEnv-v0, HopperBulletEnv-v0;") and "ERE" not in third
     assert "AUC" not in third  # bf16's claim is on the final return
-    # part 2 under way: seed 0 on two tasks, seed 1 on one; the wider table's 2 seeds carry the warning too
-    for env_id, seeds in (("HalfCheetahBulletEnv-v0", (0, 1)), ("HopperBulletEnv-v0", (0,))):
+    # part 2 under way: seed 0 on three tasks, seed 1 on two; the wider table's 2 seeds carry the warning too
+    for env_id, seeds in (
+        ("HalfCheetahBulletEnv-v0", (0, 1)),
+        ("HopperBulletEnv-v0", (0, 1)),
+        ("Walker2DBulletEnv-v0", (0,)),
+    ):
         for seed in seeds:
             _fake_run(tmp_path, "pybullet", "SQL", env_id, seed, 100_000, [0, 150 + seed])
     second, _ = report.aggregate(report.read_runs(tmp_path), "pybullet", random_scores, ["SB3 SAC", "SQL"])
     wide = next(line for line in second.splitlines() if line.startswith("The same on the tasks with more seeds"))
-    assert wide.startswith("The same on the tasks with more seeds, at all of them: HalfCheetahBulletEnv-v0; seeds 0")
+    assert wide.startswith(
+        "The same on the tasks with more seeds, at all of them: HalfCheetahBulletEnv-v0, HopperBulletEnv-v0; seeds 0"
+    )
     assert wide.endswith(
         "(2 per task, paired). **Only 2 seeds per task so far: the intervals and probabilities are "
         "not yet meaningful** (the plan is 5 seeds)."
