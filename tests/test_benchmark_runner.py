@@ -169,7 +169,7 @@ def test_verdicts_follow_one_rule_and_wait_for_the_whole_grid(tmp_path):
     aggregate, _ = report.aggregate(runs, "discrete", random_scores, ["DQN", "SACD", "QR-DQN"])
     assert "Tasks: CartPole-v1, Acrobot-v1, LunarLander-v3; seeds 0, 1, 2 (3 per task, paired)" in aggregate
     assert "at all of them: CartPole-v1, Acrobot-v1; seeds 0, 1, 2, 3, 4 (5 per task, paired)" in aggregate
-    assert aggregate.count("| SACD | ") == 2
+    assert aggregate.count("| SACD | ") == 2 and "has more paired seeds" not in aggregate
     assert report.wider_tasks(runs, ["DQN", "SACD"], ["CartPole-v1", "Acrobot-v1"], [0, 1, 2, 3, 4]) == []
     assert "without" not in aggregate  # every variant has every task
     # QR-DQN without LunarLander narrows the table to the two other tasks; the others are then shown on all three
@@ -417,11 +417,4 @@ def test_one_task_with_more_seeds_is_named_not_aggregated_alone(tmp_path):
     assert text.startswith("Tasks: CartPole-v1, Acrobot-v1; seeds 0, 1, 2 (3 per task, paired)")
     assert "Only CartPole-v1 has more paired seeds so far; its task table shows them." in text
     assert "at all of them" not in text and text.count("| SACD | ") == 1
-    # with a second task at as many seeds, the two are aggregated at all their seeds
-    for variant, gain in (("DQN", 10), ("SACD", 100)):
-        for seed in (3, 4):
-            _fake_run(tmp_path, "discrete", variant, "Acrobot-v1", seed, 100_000, [-500, -500 + gain + seed])
-        _fake_run(tmp_path, "discrete", variant, "LunarLander-v3", 0, 200_000, [-180, -180 + gain])
-    text, _ = report.aggregate(report.read_runs(tmp_path), "discrete", {**random_scores, "LunarLander-v3": -180.0})
-    assert "at all of them: CartPole-v1, Acrobot-v1; seeds 0, 1, 2, 3, 4 (5 per task, paired)" in text
-    assert "has more paired seeds" not in text and text.count("| SACD | ") == 2
+    # two tasks with more seeds are aggregated at all of them: test_verdicts_follow_one_rule_and_wait_for_the_whole_grid
