@@ -613,22 +613,28 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
             continue
         sections += ["", "### Verdicts", "", verdicts(suite_runs, suite_name, random_scores)]
         groups = comparisons(suite_runs, suite_name)
-        paths = []
         for number, names in groups:
             text, stats = aggregate(suite_runs, suite_name, random_scores, names)
             stem = suite_name if len(suite.parts) <= 1 else f"{suite_name}_part{number}"
             title = "Aggregate" if len(suite.parts) <= 1 else f"Aggregate, part {number}: {', '.join(names[1:])}"
             sections += ["", f"### {title}", "", text]
-            paths += aggregate_figures(stats, stem, figures_folder)
+            sections += _figure_lines(aggregate_figures(stats, stem, figures_folder))
         if not groups:
             sections += ["", "### Aggregate", "", "Not enough finished runs for an aggregate yet."]
-        for path in paths + curve_figure(suite_runs, suite_name, figures_folder):
-            relative = Path("../_static/benchmark") / path.name
-            sections += ["", f"![{path.stem}]({relative.as_posix()})"]
+        sections += _figure_lines(curve_figure(suite_runs, suite_name, figures_folder))
         sections += ["", "### Per task", "", task_tables(suite_runs, suite_name)]
     text = "\n".join(sections) + "\n"
     page_path.write_text(text)
     return text
+
+
+def _figure_lines(paths: list[Path]) -> list[str]:
+    """The page's Markdown lines that show these figures, each after a blank line (the page is in ``docs/results``)."""
+    lines = []
+    for path in paths:
+        relative = Path("../_static/benchmark") / path.name
+        lines += ["", f"![{path.stem}]({relative.as_posix()})"]
+    return lines
 
 
 def main(argv: list[str] | None = None) -> None:

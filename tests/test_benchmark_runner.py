@@ -418,3 +418,30 @@ def test_one_task_with_more_seeds_is_named_not_aggregated_alone(tmp_path):
     assert "Only CartPole-v1 has more paired seeds so far; its task table shows them." in text
     assert "at all of them" not in text and text.count("| SACD | ") == 1
     # two tasks with more seeds are aggregated at all of them: test_verdicts_follow_one_rule_and_wait_for_the_whole_grid
+
+
+def test_each_parts_figures_follow_its_own_table(tmp_path):
+    """On the page, part 1's aggregate figure and profile sit under part 1's table, before part 3's heading."""
+    suite = SUITES["pybullet"]
+    for env_id in suite.tasks:
+        for seed in (0, 1, 2):
+            _fake_run(tmp_path, "pybullet", "SB3 SAC", env_id, seed, 100_000, [0, 100 + seed])
+            _fake_run(tmp_path, "pybullet", "MaxEntSAC ERE", env_id, seed, 100_000, [0, 200 + seed])
+            if env_id in ("HalfCheetahBulletEnv-v0", "HopperBulletEnv-v0"):
+                _fake_run(tmp_path, "pybullet", "MaxEntSAC bf16", env_id, seed, 100_000, [0, 100 + seed])
+    figures = tmp_path / "figures"
+    text = report.page(tmp_path, dict.fromkeys(suite.tasks, 0.0), figures, tmp_path / "page.md")
+    pybullet = text[text.index("## Suite `pybullet`") : text.index("## Suite `discrete`")]
+    order = [
+        "### Aggregate, part 1",
+        "![pybullet_part1_aggregate](../_static/benchmark/pybullet_part1_aggregate.png)",
+        "![pybullet_part1_profile](",
+        "### Aggregate, part 3",
+        "![pybullet_part3_aggregate](",
+        "![pybullet_part3_profile](",
+        "![pybullet_curves](",
+        "### Per task",
+    ]
+    positions = [pybullet.index(line) for line in order]
+    assert positions == sorted(positions)
+    assert (figures / "pybullet_part1_aggregate.png").is_file() and (figures / "pybullet_curves.png").is_file()
