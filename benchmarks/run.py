@@ -18,8 +18,9 @@ env-steps per CPU second compare only runs on one kind of CPU. A run whose CSV e
 skipped, so a benchmark stopped and started again, here or on another machine with the same ``--out``, resumes
 where it stopped and never repeats a finished run. A run in progress holds ``<csv>.claim``, so processes started
 side by side on one results folder share the plan instead of running the same run twice; the run rewrites it every
-minute with the step it has reached, which ``--list`` shows, and a claim left unrefreshed for 30 minutes is taken to
-be left by a process that died, and is taken over. Runs go part by part
+minute with the step it has reached, which ``--list`` shows. A claim is taken over when its process is known to be
+dead: when it names this machine's boot and process namespace and a pid that no longer runs, as after a killed
+session; or, from any machine, when it has been left unrefreshed for 30 minutes. Runs go part by part
 (the suite's ``parts``), then seed by seed, task by task: a benchmark cut short still holds whole seeds of the
 first comparisons. A run in progress writes a checkpoint, ``<csv stem>.ckpt.npz``, every 10 minutes
 (:mod:`benchmarks.checkpoint`: data only, never unpickled), and a run started again resumes from it, so a run longer
@@ -299,24 +300,65 @@ HEARTBEAT_S = 60
 CLAIM_TIMEOUT_S = 30 * 60
 
 
+def process_space() -> str:
+    """Where a pid means one process: this boot of this kernel and this pid namespace (Linux), as
+    ``<boot id>/<namespace inode>``; ``-`` where either is unknown. Host names are no such mark, since machines that
+    share a results folder may have one name."""
+    try:
+        boot = Path("/proc/sys/kernel/random/boot_id").read_text().strip()
+        namespace = os.readlink("/proc/self/ns/pid")
+    except OSError:
+        return "-"
+    inode = namespace.partition("[")[2].rstrip("]")
+    return f"{boot}/{inode}" if boot and inode.isdigit() and " " not in boot else "-"
+
+
 def write_claim(marker: Path, step: int = 0, steps: int = 0) -> None:
-    """Write a claim's line, ``<host> <pid> <step> <steps>``, atomically: the file exists all along, so no other
-    process can create it meanwhile, and its modification time says the run is alive."""
+    """Write a claim's line, ``<host> <pid> <step> <steps> <process space>``, atomically: the file exists all along,
+    so no other process can create it meanwhile, and its modification time says the run is alive."""
     tmp = marker.parent / f"{marker.name}.{os.getpid()}.tmp"
-    tmp.write_text(f"{socket.gethostname()} {os.getpid()} {step} {steps}\n")
+    tmp.write_text(f"{socket.gethostname()} {os.getpid()} {step} {steps} {process_space()}\n")
     os.replace(tmp, marker)
+
+
+def _pid_runs(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)  # signal 0 sends nothing: it only asks whether the pid exists
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, run by another user
+        return True
+    return True
+
+
+def left_by_dead_process(fields: list[str]) -> bool:
+    """Whether a claim's line names a process that is known to have died: one in this process space whose pid no
+    longer runs. A claim from elsewhere, from an older runner (four fields), or whose pid runs (maybe reused by
+    another program) is not known dead, and waits for ``CLAIM_TIMEOUT_S``."""
+    if len(fields) != 5 or not fields[1].isdigit() or fields[4] == "-" or fields[4] != process_space():
+        return False
+    return not _pid_runs(int(fields[1]))
+
+
+def _claim_fields(marker: Path) -> list[str]:
+    try:
+        return marker.read_text().split()
+    except OSError:  # gone meanwhile, or unreadable: no process is named
+        return []
 
 
 def claim(job: Job, out: Path) -> bool:
     """Claim a run for this process: create ``<csv>.claim`` atomically. False when the run is done, or claimed by
-    another live process (here or on another machine sharing ``out``); a claim not rewritten for
-    ``CLAIM_TIMEOUT_S`` is taken over."""
+    another live process (here or on another machine sharing ``out``); a claim left by a process known to be dead
+    (:func:`left_by_dead_process`), or not rewritten for ``CLAIM_TIMEOUT_S``, is taken over."""
     path = job.path(out)
     if path.exists():
         return False
     marker = path.with_suffix(".claim")
     marker.parent.mkdir(parents=True, exist_ok=True)
-    if marker.exists() and time.time() - marker.stat().st_mtime > CLAIM_TIMEOUT_S:
+    if marker.exists() and (
+        time.time() - marker.stat().st_mtime > CLAIM_TIMEOUT_S or left_by_dead_process(_claim_fields(marker))
+    ):
         marker.unlink(missing_ok=True)
     try:
         os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
@@ -346,8 +388,10 @@ def claim_status(job: Job, out: Path) -> str:
         return f"todo     {path}" + (f"  ({resumes[2:]})" if resumes else "")
     if age > CLAIM_TIMEOUT_S:
         return f"todo     {path}  (its claim was last refreshed {age / 60:.0f} min ago: to be taken over{resumes})"
-    if len(fields) == 4 and fields[2].isdigit() and fields[3].isdigit():
-        host, pid, step, steps = fields
+    if left_by_dead_process(fields):
+        return f"todo     {path}  (its claim's process, pid {fields[1]} here, has died: to be taken over{resumes})"
+    if len(fields) in (4, 5) and fields[2].isdigit() and fields[3].isdigit():
+        host, pid, step, steps = fields[:4]
         return f"running  {path}  (step {step} of {steps}, on {host} pid {pid}, refreshed {age:.0f} s ago{resumes})"
     return f"running  {path}" + (f"  ({resumes[2:]})" if resumes else "")
 

@@ -2,6 +2,9 @@
 
 import csv
 import os
+import socket
+import subprocess
+import sys
 import time
 from dataclasses import replace
 
@@ -314,6 +317,33 @@ def test_a_claimed_run_is_left_to_its_process(tmp_path):
     old = marker.stat().st_mtime - run.CLAIM_TIMEOUT_S - 1
     os.utime(marker, (old, old))  # a claim left by a process that died
     assert run.claim(job, tmp_path)
+
+
+def test_a_claim_whose_process_died_here_is_taken_over_at_once(tmp_path):
+    """A runner killed with its session leaves a claim that would block its run for ``CLAIM_TIMEOUT_S``: when the
+    claim names this machine's process space and a pid that no longer runs, it is taken over at once."""
+    job = run.Job("discrete", "SACD", "CartPole-v1", 0, 100)
+    marker = job.path(tmp_path).with_suffix(".claim")
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()  # reaped: its pid no longer runs
+    space = run.process_space()
+    assert space != "-"  # Linux, where the tests run
+
+    def claimed_by(pid, where):
+        marker.parent.mkdir(parents=True, exist_ok=True)
+        marker.write_text(f"{socket.gethostname()} {pid} 5000 100 {where}\n")
+
+    claimed_by(os.getpid(), space)  # a live process here
+    assert not run.claim(job, tmp_path) and run.claim_status(job, tmp_path).startswith("running  ")
+    claimed_by(dead.pid, "0f0e-elsewhere/4026531836")  # a pid of another machine's (or container's): not ours to test
+    assert not run.claim(job, tmp_path) and run.claim_status(job, tmp_path).startswith("running  ")
+    marker.write_text(f"{socket.gethostname()} {dead.pid} 5000 100\n")  # an older runner's claim: no process space
+    assert not run.claim(job, tmp_path)
+    claimed_by(dead.pid, space)
+    assert f"pid {dead.pid} here, has died: to be taken over" in run.claim_status(job, tmp_path)
+    assert run.claim(job, tmp_path)
+    assert marker.read_text().split()[1:] == [str(os.getpid()), "0", "100", space]
+    assert not run.left_by_dead_process(["host", "12", "0", "100", "-"])  # no process space known where it ran
 
 
 def test_a_run_in_progress_refreshes_its_claim_with_its_step(tmp_path, monkeypatch, capsys):
