@@ -17,9 +17,9 @@ The aggregate takes, for each variant, the tasks and seeds that every variant of
 that a benchmark still running is summarised on paired runs only; the page says which. A stratified bootstrap
 needs as many runs on every task, so where tasks have different numbers of seeds (the discrete suite: 5 on
 CartPole and Acrobot, 3 on LunarLander) the aggregate and the verdict are given twice: on every task at the seeds
-all share, and on the tasks with more seeds at all of theirs. A variant that has not finished a task the baseline
-has (QR-DQN's LunarLander runs outlast a session on a 2-core CPU) would narrow the table to the tasks it has, so
-the aggregate is given again without it, on every task.
+all share, and on the tasks with more seeds at all of theirs. A variant that lacks a task or seeds the baseline
+has (QR-DQN's LunarLander runs outlast a session on a 2-core CPU) would narrow the table to the tasks and seeds it
+has, so the aggregate is given again without it, on every run of the baseline.
 """
 
 from __future__ import annotations
@@ -300,8 +300,8 @@ def aggregate(
     Over ``names`` (default: every variant with runs), paired on the tasks and seeds that all of them finished;
     then, where two or more tasks have more seeds than all share (:func:`wider_tasks`), on those tasks at all their
     seeds (one such task is only named: its own table shows it);
-    then, where some variants lack a task that the baseline has (:func:`variants_on_every_task`), the others on
-    every task.
+    then, where some variants lack a task or seeds that the baseline has (:func:`variants_with_every_run`), the
+    others on every run of the baseline.
     """
     suite = SUITES[suite_name]
     present = {r["variant"] for r in runs if r["suite"] == suite_name}
@@ -338,14 +338,14 @@ def aggregate(
             "",
             *_aggregate_table(matrices, names, suite.baseline)[0],
         ]
-    complete, lacking = variants_on_every_task(runs, suite, names)
+    complete, lacking = variants_with_every_run(runs, suite, names)
     if len(complete) > 1 and lacking:
         matrices, full_tasks, full_seeds = paired_matrix(runs, suite, complete, random_scores)
-        if len(full_tasks) > len(tasks):
+        if len(full_tasks) > len(tasks) or len(full_seeds) > len(seeds):
             lines += [
                 "",
                 f"The same on every task of {suite.baseline}, without "
-                + "; ".join(f"{name} (no run on {', '.join(missing)} yet)" for name, missing in lacking.items())
+                + "; ".join(f"{name} ({' and '.join(gaps)})" for name, gaps in lacking.items())
                 + f": {_pairing(full_tasks, full_seeds)}"
                 + _few_seeds(full_seeds, suite),
                 "",
@@ -377,18 +377,30 @@ def _few_seeds(seeds: list[int], suite: Suite) -> str:
     )
 
 
-def variants_on_every_task(
+def variants_with_every_run(
     runs: list[dict[str, Any]], suite: Suite, names: list[str]
 ) -> tuple[list[str], dict[str, list[str]]]:
-    """Of ``names``, those with runs on every task the baseline has runs on, and the others with the tasks they lack.
+    """Of ``names``, those with a run at every task and seed the baseline has runs at, and for each of the others
+    what it lacks, in words ("no run on T yet", "seeds 0, 1 of 3 on T so far").
 
-    A variant missing a task (a run longer than a session on this CPU, not yet made) would narrow the paired
-    aggregate to the tasks it has, for every variant: :func:`aggregate` adds the aggregate of the others on all the
-    baseline's tasks, so that the missing runs hide no finished task."""
-    has = {(r["variant"], r["env_id"]) for r in runs}
-    tasks = [t for t in suite.tasks if (suite.baseline, t) in has]
-    lacking = {n: [t for t in tasks if (n, t) not in has] for n in names}
-    return [n for n in names if not lacking[n]], {n: missing for n, missing in lacking.items() if missing}
+    A variant missing a task, or some of a task's seeds (a run longer than a session on this CPU, not yet made),
+    would narrow the paired aggregate to the tasks and seeds it has, for every variant: :func:`aggregate` adds the
+    aggregate of the others on all the baseline's runs, so that the missing runs hide no finished run."""
+    seeds = defaultdict(set)
+    for r in runs:
+        seeds[(r["variant"], r["env_id"])].add(r["seed"])
+    lacking = {}
+    for name in names:
+        gaps = []
+        for task in suite.tasks:
+            want = seeds[(suite.baseline, task)]
+            have = seeds[(name, task)] & want
+            if have != want:
+                listed = ", ".join(map(str, sorted(have)))
+                gaps.append(f"seeds {listed} of {len(want)} on {task} so far" if have else f"no run on {task} yet")
+        if gaps:
+            lacking[name] = gaps
+    return [n for n in names if n not in lacking], lacking
 
 
 def _aggregate_table(
@@ -599,7 +611,8 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "about learning faster, on the AUC; its 95% CI above 0.5 is ahead, below 0.5 behind, across 0.5 not told "
         "apart. Where tasks have different numbers of seeds (the discrete suite), aggregates and verdicts are given "
         "on every task at the seeds all share, then on the tasks with more seeds at all of theirs. Where a variant "
-        "has not finished a task that the others have, the aggregate is given again without it, on every task. "
+        "lacks runs that the baseline has (a task, or some of its seeds), the aggregate is given again without it, "
+        "on every run of the baseline. "
         "The runs are made in the order SB3 SAC, ERE and PER+ERE; then SQL, Tsallis and DSPG; then bf16 "
         "(bf16 on HalfCheetah and Hopper, the `precision_pybullet` comparison, ahead of the others). "
         "A suite in parts has one aggregate per part (its variants and the baseline, paired on the tasks and seeds "

@@ -179,9 +179,9 @@ def test_verdicts_follow_one_rule_and_wait_for_the_whole_grid(tmp_path):
     for seed in suite.seeds["LunarLander-v3"]:
         run.Job("discrete", "QR-DQN", "LunarLander-v3", seed, 200_000).path(tmp_path).unlink()
     runs = report.read_runs(tmp_path)
-    assert report.variants_on_every_task(runs, suite, ["DQN", "SACD", "QR-DQN"]) == (
+    assert report.variants_with_every_run(runs, suite, ["DQN", "SACD", "QR-DQN"]) == (
         ["DQN", "SACD"],
-        {"QR-DQN": ["LunarLander-v3"]},
+        {"QR-DQN": ["no run on LunarLander-v3 yet"]},
     )
     aggregate, _ = report.aggregate(runs, "discrete", random_scores, ["DQN", "SACD", "QR-DQN"])
     assert aggregate.startswith("Tasks: CartPole-v1, Acrobot-v1; seeds 0, 1, 2, 3, 4 (5 per task, paired)")
@@ -199,6 +199,20 @@ def test_verdicts_follow_one_rule_and_wait_for_the_whole_grid(tmp_path):
     assert two.startswith(" **Only 2 seeds per task") and two.endswith("(the plan is 5 seeds).")
     last = aggregate.splitlines()[-1]  # the three-task table's last row: SACD ahead of DQN on every pair
     assert last.startswith("| SACD | ") and last.endswith("| 1.00 [1.00, 1.00] |")
+    # QR-DQN with 2 of LunarLander's 3 seeds narrows the table to seeds 0 and 1; the others keep their 3 seeds
+    for seed in (0, 1):
+        _fake_run(tmp_path, "discrete", "QR-DQN", "LunarLander-v3", seed, 200_000, [-180, -170 + (seed * 7) % 5])
+    runs = report.read_runs(tmp_path)
+    assert report.variants_with_every_run(runs, suite, ["DQN", "SACD", "QR-DQN"])[1] == {
+        "QR-DQN": ["seeds 0, 1 of 3 on LunarLander-v3 so far"]
+    }
+    partial, _ = report.aggregate(runs, "discrete", random_scores, ["DQN", "SACD", "QR-DQN"])
+    assert partial.startswith("Tasks: CartPole-v1, Acrobot-v1, LunarLander-v3; seeds 0, 1 (2 per task, paired)")
+    assert (
+        "The same on every task of DQN, without QR-DQN (seeds 0, 1 of 3 on LunarLander-v3 so far): CartPole-v1, "
+        "Acrobot-v1, LunarLander-v3; seeds 0, 1, 2 (3 per task, paired)." in partial
+    )
+    assert partial.count("| SACD | ") == 3 and partial.count("| QR-DQN | ") == 2
     # a variant's intervals do not depend on the other variants of its table; its P is the one its verdict reads
     scores = {name: np.random.default_rng(i).normal(size=(5, 3)) for i, name in enumerate(["base", "a", "b"])}
     both, _ = report._aggregate_table(scores, ["base", "a", "b"], "base")
