@@ -175,21 +175,33 @@ def test_verdicts_follow_one_rule_and_wait_for_the_whole_grid(tmp_path):
     assert aggregate.count("| SACD | ") == 2 and "has more paired seeds" not in aggregate
     assert report.wider_tasks(runs, ["DQN", "SACD"], ["CartPole-v1", "Acrobot-v1"], [0, 1, 2, 3, 4]) == []
     assert "without" not in aggregate  # every variant has every task
-    # QR-DQN without LunarLander narrows the table to the two other tasks; the others are then shown on all three
+    # QR-DQN without LunarLander, then with 2 of its 3 seeds there, narrows the table to the tasks and seeds it has;
+    # the others are then shown on every run of DQN: the three tasks at seeds 0-2
     for seed in suite.seeds["LunarLander-v3"]:
         run.Job("discrete", "QR-DQN", "LunarLander-v3", seed, 200_000).path(tmp_path).unlink()
-    runs = report.read_runs(tmp_path)
-    assert report.variants_with_every_run(runs, suite, ["DQN", "SACD", "QR-DQN"]) == (
-        ["DQN", "SACD"],
-        {"QR-DQN": ["no run on LunarLander-v3 yet"]},
-    )
-    aggregate, _ = report.aggregate(runs, "discrete", random_scores, ["DQN", "SACD", "QR-DQN"])
-    assert aggregate.startswith("Tasks: CartPole-v1, Acrobot-v1; seeds 0, 1, 2, 3, 4 (5 per task, paired)")
-    assert (
-        "The same on every task of DQN, without QR-DQN (no run on LunarLander-v3 yet): CartPole-v1, Acrobot-v1, "
-        "LunarLander-v3; seeds 0, 1, 2 (3 per task, paired)." in aggregate
-    )
-    assert aggregate.count("| SACD | ") == 2 and aggregate.count("| QR-DQN | ") == 1
+    names = ["DQN", "SACD", "QR-DQN"]
+    for seeds, gap, pairing, tables in (
+        ((), "no run on LunarLander-v3 yet", "CartPole-v1, Acrobot-v1; seeds 0, 1, 2, 3, 4 (5", 2),
+        (
+            (0, 1),
+            "seeds 0, 1 of 3 on LunarLander-v3 so far",
+            "CartPole-v1, Acrobot-v1, LunarLander-v3; seeds 0, 1 (2",
+            3,
+        ),
+    ):
+        for seed in seeds:
+            _fake_run(tmp_path, "discrete", "QR-DQN", "LunarLander-v3", seed, 200_000, [-180, -170 + (seed * 7) % 5])
+        runs = report.read_runs(tmp_path)
+        assert report.variants_with_every_run(runs, suite, names) == (["DQN", "SACD"], {"QR-DQN": [gap]})
+        aggregate, _ = report.aggregate(runs, "discrete", random_scores, names)
+        assert aggregate.startswith(f"Tasks: {pairing}")
+        assert (
+            f"The same on every task of DQN, without QR-DQN ({gap}): CartPole-v1, Acrobot-v1, LunarLander-v3; seeds "
+            "0, 1, 2 (3 per task, paired)." in aggregate
+        )
+        assert aggregate.count("| SACD | ") == tables and aggregate.count("| QR-DQN | ") == tables - 1
+        last = aggregate.splitlines()[-1]  # the three-task table's last row: SACD ahead of DQN on every pair
+        assert last.startswith("| SACD | ") and last.endswith("| 1.00 [1.00, 1.00] |")
     assert report._few_seeds([0, 1, 2], suite) == ""
     assert report._few_seeds([0], suite) == (
         " **Only 1 seed per task so far: the intervals and probabilities are not yet meaningful** (the plan is 5 "
@@ -197,22 +209,6 @@ def test_verdicts_follow_one_rule_and_wait_for_the_whole_grid(tmp_path):
     )
     two = report._few_seeds([0, 1], SUITES["pybullet"])
     assert two.startswith(" **Only 2 seeds per task") and two.endswith("(the plan is 5 seeds).")
-    last = aggregate.splitlines()[-1]  # the three-task table's last row: SACD ahead of DQN on every pair
-    assert last.startswith("| SACD | ") and last.endswith("| 1.00 [1.00, 1.00] |")
-    # QR-DQN with 2 of LunarLander's 3 seeds narrows the table to seeds 0 and 1; the others keep their 3 seeds
-    for seed in (0, 1):
-        _fake_run(tmp_path, "discrete", "QR-DQN", "LunarLander-v3", seed, 200_000, [-180, -170 + (seed * 7) % 5])
-    runs = report.read_runs(tmp_path)
-    assert report.variants_with_every_run(runs, suite, ["DQN", "SACD", "QR-DQN"])[1] == {
-        "QR-DQN": ["seeds 0, 1 of 3 on LunarLander-v3 so far"]
-    }
-    partial, _ = report.aggregate(runs, "discrete", random_scores, ["DQN", "SACD", "QR-DQN"])
-    assert partial.startswith("Tasks: CartPole-v1, Acrobot-v1, LunarLander-v3; seeds 0, 1 (2 per task, paired)")
-    assert (
-        "The same on every task of DQN, without QR-DQN (seeds 0, 1 of 3 on LunarLander-v3 so far): CartPole-v1, "
-        "Acrobot-v1, LunarLander-v3; seeds 0, 1, 2 (3 per task, paired)." in partial
-    )
-    assert partial.count("| SACD | ") == 3 and partial.count("| QR-DQN | ") == 2
     # a variant's intervals do not depend on the other variants of its table; its P is the one its verdict reads
     scores = {name: np.random.default_rng(i).normal(size=(5, 3)) for i, name in enumerate(["base", "a", "b"])}
     both, _ = report._aggregate_table(scores, ["base", "a", "b"], "base")
