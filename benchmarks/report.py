@@ -139,15 +139,21 @@ def paired_matrix(
     return matrices, tasks, seeds
 
 
+def seeds_by_run(runs: list[dict[str, Any]]) -> defaultdict[tuple[str, str], set[int]]:
+    """The seeds finished per (variant, task); an empty set where there is none."""
+    seeds = defaultdict(set)
+    for r in runs:
+        seeds[(r["variant"], r["env_id"])].add(r["seed"])
+    return seeds
+
+
 def wider_tasks(runs: list[dict[str, Any]], names: list[str], tasks: list[str], seeds: list[int]) -> list[str]:
     """Of the paired ``tasks``, those on which every variant of ``names`` has more seeds than the ``seeds`` that all
     tasks share (the discrete suite plans 5 seeds on CartPole and Acrobot, 3 on LunarLander): the ones with the
     most. A stratified bootstrap needs as many runs on every task, so these are aggregated apart at all their seeds
     rather than cut to the shorter tasks' seeds; empty when every task has as many."""
-    common = {
-        t: set.intersection(*({r["seed"] for r in runs if r["variant"] == n and r["env_id"] == t} for n in names))
-        for t in tasks
-    }
+    have = seeds_by_run(runs)
+    common = {t: set.intersection(*(have[(n, t)] for n in names)) for t in tasks}
     most = max((len(s) for s in common.values()), default=0)
     return [t for t in tasks if len(common[t]) == most] if most > len(seeds) else []
 
@@ -386,9 +392,7 @@ def variants_with_every_run(
     A variant missing a task, or some of a task's seeds (a run longer than a session on this CPU, not yet made),
     would narrow the paired aggregate to the tasks and seeds it has, for every variant: :func:`aggregate` adds the
     aggregate of the others on all the baseline's runs, so that the missing runs hide no finished run."""
-    seeds = defaultdict(set)
-    for r in runs:
-        seeds[(r["variant"], r["env_id"])].add(r["seed"])
+    seeds = seeds_by_run(runs)
     lacking = {}
     for name in names:
         gaps = []
