@@ -465,7 +465,8 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
         head = f"- **{name}**. Claim: {variant.claim}."
         missing = len(planned - done[name]) + len(planned - done[suite.baseline])
         if missing:
-            lines.append(f"{head} Verdict pending: {missing} planned runs of it and {suite.baseline} are not done.")
+            runs_are = "run of it and {} is" if missing == 1 else "runs of it and {} are"
+            lines.append(f"{head} Verdict pending: {missing} planned {runs_are.format(suite.baseline)} not done.")
             continue
         key = variant.claim_measure
         matrices, tasks, seeds = paired_matrix(runs, suite, [name, suite.baseline], random_scores, key=key)

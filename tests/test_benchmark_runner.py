@@ -315,6 +315,16 @@ def test_each_part_is_aggregated_apart_so_a_part_under_way_narrows_no_other(tmp_
     borrowed = report.runs_of(runs, "precision_pybullet")
     assert len(borrowed) == 12  # SB3 SAC's and bf16's runs on the two tasks; not SB3 SAC's on Walker2D and Ant
     assert "Verdict pending: 8 planned runs" in report.verdicts(borrowed, "precision_pybullet", random_scores)
+    # one run short of the verdict: the count and its verb agree
+    for env_id, seeds in (("HalfCheetahBulletEnv-v0", (3, 4)), ("HopperBulletEnv-v0", (3,))):
+        for seed in seeds:
+            _fake_run(tmp_path, "pybullet", "MaxEntSAC bf16", env_id, seed, 100_000, [0, 100 + seed])
+    for env_id in ("HalfCheetahBulletEnv-v0", "HopperBulletEnv-v0"):
+        for seed in (3, 4):
+            _fake_run(tmp_path, "pybullet", "SB3 SAC", env_id, seed, 100_000, [0, 100 + seed])
+    borrowed = report.runs_of(report.read_runs(tmp_path), "precision_pybullet")
+    pending = report.verdicts(borrowed, "precision_pybullet", random_scores)
+    assert "Verdict pending: 1 planned run of it and SB3 SAC is not done." in pending
 
 
 def test_a_claimed_run_is_left_to_its_process(tmp_path):
