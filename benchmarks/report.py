@@ -465,8 +465,9 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
         head = f"- **{name}**. Claim: {variant.claim}."
         missing = len(planned - done[name]) + len(planned - done[suite.baseline])
         if missing:
-            runs_are = "run of it and {} is" if missing == 1 else "runs of it and {} are"
-            lines.append(f"{head} Verdict pending: {missing} planned {runs_are.format(suite.baseline)} not done.")
+            noun, verb = ("run", "is") if missing == 1 else ("runs", "are")
+            pending = f"{missing} planned {noun} of it and {suite.baseline} {verb} not done"
+            lines.append(f"{head} Verdict pending: {pending}.")
             continue
         key = variant.claim_measure
         matrices, tasks, seeds = paired_matrix(runs, suite, [name, suite.baseline], random_scores, key=key)
