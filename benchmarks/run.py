@@ -226,14 +226,15 @@ def make_envs(job: Job) -> tuple[Any, Any]:
     evaluation env is built the same way (its ``AtariWrapper`` ends an episode at a life lost and clips rewards, but
     the ``Monitor`` below it counts whole games at their unclipped score, which ``evaluate_policy`` reports).
     """
-    eval_seed = 10_000 + job.seed
     if not SUITES[job.suite].atari:
         return job.env_id, evaluation_env(job.env_id, job.seed)
+    return atari_env(job.env_id, job.seed), atari_env(job.env_id, 10_000 + job.seed)
 
-    def atari(seed: int) -> VecFrameStack:
-        return VecFrameStack(make_atari_env(job.env_id, n_envs=1, seed=seed), ATARI_FRAME_STACK)
 
-    return atari(job.seed), atari(eval_seed)
+def atari_env(env_id: str, seed: int) -> VecFrameStack:
+    """The zoo's Atari env, as an Atari suite trains and evaluates on it: SB3's ``make_atari_env`` (its
+    ``AtariWrapper`` over a ``Monitor``) under ``VecFrameStack``."""
+    return VecFrameStack(make_atari_env(env_id, n_envs=1, seed=seed), ATARI_FRAME_STACK)
 
 
 def not_runnable_here(job: Job) -> str | None:

@@ -617,3 +617,14 @@ def test_an_atari_runs_evaluation_counts_whole_games_at_their_score():
         lives_lost += int(dones[0])
         game_over = "episode" in infos[0]
     assert lives_lost == 5 and lengths[0] > 0 and float(returns[0]).is_integer()
+
+
+def test_a_constant_action_scores_the_same_in_every_game_on_an_atari_evaluation_env():
+    """The SACD page reads an evaluation whose 10 games all score one of these numbers as a constant argmax: on
+    Space Invaders an action held for a whole game scores the same whatever the no-op start, and without firing 0."""
+    from benchmarks.atari_constant_actions import constant_action_scores
+
+    scores = constant_action_scores("SpaceInvadersNoFrameskip-v4", seed=0, episodes=2)
+    assert list(scores) == ["NOOP", "FIRE", "RIGHT", "LEFT", "RIGHTFIRE", "LEFTFIRE"]
+    assert all(len(set(returns)) == 1 for returns in scores.values())
+    assert scores["NOOP"] == scores["LEFT"] == scores["RIGHT"] == [0.0, 0.0] and scores["FIRE"][0] > 0
