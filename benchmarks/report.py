@@ -620,7 +620,11 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "against rl_zoo3's Atari DQN with `learning_starts` 20k as SACD has it, since the zoo's 100k would leave "
         "nothing to learn from at this budget (its epsilon, decayed over the first 10% of the steps, is then 0.01 "
         "when learning starts); 3 seeds. Its scores are human-normalised, the Atari rule: 0 is the random and 1 the "
-        "human score of Mnih et al. (2015).",
+        "human score of Mnih et al. (2015). An evaluation scores the deterministic policy, its argmax, whatever it "
+        "learned: a near-uniform SACD policy's argmax can be one action for the whole game, which scores alike in "
+        "every game (on Space Invaders 0, 270 or 285, by the action; `python -m "
+        "benchmarks.atari_constant_actions` prints each action's score), so read SACD's Atari returns beside the "
+        "SACD page's diagnostics.",
         "",
         "Verdicts are written per variant once it and the baseline have every planned run (all tasks, all seeds), "
         "by one rule: rliable's probability of improvement over the baseline, on the final return or, for claims "
