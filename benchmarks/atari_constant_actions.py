@@ -6,8 +6,9 @@ whole game scores there.
 A deterministic policy that is nearly uniform (SACD's on Atari at 100k steps, see the SACD page) takes its argmax,
 which can be one action whatever the frame. Its evaluation then scores the same in every game, and the score is one
 of the numbers this prints; a learned policy's is not. The env is the runner's own evaluation env
-(:func:`benchmarks.run.atari_env`, seeded ``10_000 + seed`` as :func:`benchmarks.run.make_envs` seeds it), and a game is
-scored whole and unclipped, as the runner's evaluations are.
+(:func:`benchmarks.run.atari_env`, seeded :func:`benchmarks.run.evaluation_seed`), and a game is scored whole and
+unclipped, as the runner's evaluations are. ``--env`` takes the atari suite's games only: an env id is data, and
+Gymnasium imports the module that an id of the form ``module:Env`` names.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.evaluation import evaluate_policy
 
-from benchmarks.run import atari_env
+from benchmarks.run import atari_env, evaluation_seed
+from benchmarks.suites import SUITES
 from sb3_maxent.envs import register_env_package
 
 
@@ -37,7 +39,7 @@ class ConstantAction:
 def constant_action_scores(env_id: str, seed: int, episodes: int = 1) -> dict[str, list[float]]:
     """Each action's name and its whole-game scores over ``episodes`` games on the run ``seed``'s evaluation env."""
     register_env_package(env_id)
-    env = atari_env(env_id, 10_000 + seed)
+    env = atari_env(env_id, evaluation_seed(seed))
     try:
         names = env.envs[0].unwrapped.get_action_meanings()
         scores = {}
@@ -53,8 +55,10 @@ def constant_action_scores(env_id: str, seed: int, episodes: int = 1) -> dict[st
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--env", default="SpaceInvadersNoFrameskip-v4")
-    parser.add_argument("--seed", type=int, default=0, help="the run's seed; its evaluation env is seeded 10000 + seed")
+    parser.add_argument("--env", choices=list(SUITES["atari"].tasks), default="SpaceInvadersNoFrameskip-v4")
+    parser.add_argument(
+        "--seed", type=int, default=0, help="the run's seed (its evaluation env is seeded 10000 + seed)"
+    )
     parser.add_argument("--episodes", type=int, default=3)
     args = parser.parse_args(argv)
     for name, returns in constant_action_scores(args.env, args.seed, args.episodes).items():

@@ -208,12 +208,17 @@ class LearningCurve(BaseCallback):
         return True
 
 
+def evaluation_seed(seed: int) -> int:
+    """The seed of the evaluation env of the run ``seed``: ``10_000 + seed``, apart from every training seed."""
+    return 10_000 + seed
+
+
 def evaluation_env(env_id: str, seed: int) -> Monitor:
     """A run's evaluation env on a task that is not an Atari game: the env under a ``Monitor``, seeded
-    ``10_000 + seed`` (its action space too)."""
+    :func:`evaluation_seed` (its action space too)."""
     eval_env = Monitor(gym.make(env_id))
-    eval_env.reset(seed=10_000 + seed)
-    eval_env.action_space.seed(10_000 + seed)
+    eval_env.reset(seed=evaluation_seed(seed))
+    eval_env.action_space.seed(evaluation_seed(seed))
     return eval_env
 
 
@@ -228,7 +233,7 @@ def make_envs(job: Job) -> tuple[Any, Any]:
     """
     if not SUITES[job.suite].atari:
         return job.env_id, evaluation_env(job.env_id, job.seed)
-    return atari_env(job.env_id, job.seed), atari_env(job.env_id, 10_000 + job.seed)
+    return atari_env(job.env_id, job.seed), atari_env(job.env_id, evaluation_seed(job.seed))
 
 
 def atari_env(env_id: str, seed: int) -> VecFrameStack:

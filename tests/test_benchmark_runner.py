@@ -628,3 +628,18 @@ def test_a_constant_action_scores_the_same_in_every_game_on_an_atari_evaluation_
     assert list(scores) == ["NOOP", "FIRE", "RIGHT", "LEFT", "RIGHTFIRE", "LEFTFIRE"]
     assert all(len(set(returns)) == 1 for returns in scores.values())
     assert scores["NOOP"] == scores["LEFT"] == scores["RIGHT"] == [0.0, 0.0] and scores["FIRE"][0] > 0
+
+
+def test_the_constant_action_script_takes_only_the_atari_suites_games(monkeypatch, capsys):
+    """An env id is data: one of the form ``module:Env`` would make Gymnasium import ``module``. The script refuses
+    any id that is not one of the suite's games with argparse's one-line error (exit 2) and builds no env."""
+    from benchmarks import atari_constant_actions
+
+    def no_env(*args):
+        raise AssertionError("an env was built from a refused id")
+
+    monkeypatch.setattr(atari_constant_actions, "atari_env", no_env)
+    for hostile in ["os:system", "CartPole-v1"]:
+        with pytest.raises(SystemExit) as exit_info:
+            atari_constant_actions.main(["--env", hostile])
+        assert exit_info.value.code == 2 and "invalid choice" in capsys.readouterr().err
