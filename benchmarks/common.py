@@ -31,14 +31,20 @@ class RunResult:
     eval_returns: str = ""
 
 
+def evaluation_seed(seed: int) -> int:
+    """The seed of the evaluation env of the run ``seed``: ``10_000 + seed``, apart from every training seed.
+    Every benchmark seeds its evaluation env with it."""
+    return 10_000 + seed
+
+
 class CurveEvaluator(BaseCallback):
-    """Deterministic evaluation every ``eval_freq`` steps on its own env (seeded ``10_000 + seed``), for a
+    """Deterministic evaluation every ``eval_freq`` steps on its own env (seeded :func:`evaluation_seed`), for a
     learning curve; its CPU and wall time are kept apart so that a run's env-steps/s leaves them out."""
 
     def __init__(self, env_id: str, seed: int, eval_freq: int, n_episodes: int):
         super().__init__()
         self.eval_env = Monitor(gym.make(env_id))
-        self.eval_env.reset(seed=10_000 + seed)
+        self.eval_env.reset(seed=evaluation_seed(seed))
         self.eval_freq, self.n_episodes = eval_freq, n_episodes
         self.steps: list[int] = []
         self.returns: list[float] = []
@@ -83,7 +89,7 @@ def run_once(
     model.learn(n_timesteps, callback=curve)
     train_seconds = time.perf_counter() - start - (curve.wall_seconds if curve else 0.0)
     eval_env = Monitor(gym.make(env_id))
-    eval_env.reset(seed=10_000 + seed)
+    eval_env.reset(seed=evaluation_seed(seed))
     mean, std = evaluate_policy(model, eval_env, n_eval_episodes=n_eval_episodes, deterministic=True)
     return RunResult(
         name,

@@ -27,6 +27,7 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.monitor import Monitor
 
+from benchmarks.common import evaluation_seed
 from sb3_maxent import EREReplayBuffer, MaxEntSAC, PrioritizedEREReplayBuffer, PrioritizedReplayBuffer
 from sb3_maxent.zoo.hyperparams import load_hyperparams
 
@@ -106,7 +107,7 @@ def bench_learning(args: argparse.Namespace) -> None:
             for name in VARIANTS:
                 model = make_model(name, env_id, seed)
                 eval_env = Monitor(gym.make(env_id))
-                eval_env.reset(seed=10_000 + seed)
+                eval_env.reset(seed=evaluation_seed(seed))
                 callback = EvalCallback(eval_env, n_eval_episodes=10, eval_freq=args.eval_freq, verbose=0)
                 start = time.perf_counter()
                 model.learn(args.steps, callback=callback)

@@ -68,6 +68,7 @@ from stable_baselines3.common.utils import get_device
 from stable_baselines3.common.vec_env import VecFrameStack
 
 from benchmarks import checkpoint
+from benchmarks.common import evaluation_seed
 from benchmarks.suites import ATARI_FRAME_STACK, SUITES, Suite, check_borrowed, variant_names
 from sb3_maxent.common.precision import bf16_is_fast
 from sb3_maxent.envs import register_env_package
@@ -208,11 +209,6 @@ class LearningCurve(BaseCallback):
         return True
 
 
-def evaluation_seed(seed: int) -> int:
-    """The seed of the evaluation env of the run ``seed``: ``10_000 + seed``, apart from every training seed."""
-    return 10_000 + seed
-
-
 def evaluation_env(env_id: str, seed: int) -> Monitor:
     """A run's evaluation env on a task that is not an Atari game: the env under a ``Monitor``, seeded
     :func:`evaluation_seed` (its action space too)."""
@@ -223,8 +219,8 @@ def evaluation_env(env_id: str, seed: int) -> Monitor:
 
 
 def make_envs(job: Job) -> tuple[Any, Any]:
-    """The run's training env and its evaluation env, seeded ``10_000 + seed``, each with a ``Monitor`` under any
-    wrapper, so that an evaluation returns the game's own score of whole episodes.
+    """The run's training env and its evaluation env, seeded :func:`~benchmarks.common.evaluation_seed`, each with
+    a ``Monitor`` under any wrapper, so that an evaluation returns the game's own score of whole episodes.
 
     The training env is the env id (the algorithm builds it, as SB3 does for a string), or on an Atari suite SB3's
     ``make_atari_env`` (:data:`benchmarks.suites.ATARI_WRAPPER`) under ``VecFrameStack``, the zoo's Atari env; the

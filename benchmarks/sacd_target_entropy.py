@@ -19,6 +19,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
+from benchmarks.common import evaluation_seed
 from sb3_maxent import SACD
 from sb3_maxent.zoo.hyperparams import load_hyperparams
 
@@ -58,7 +59,7 @@ def main() -> None:
             callback = MaxAlpha()
             model.learn(args.steps, callback=callback)
             eval_env = Monitor(gym.make(args.env))
-            eval_env.reset(seed=10_000 + seed)
+            eval_env.reset(seed=evaluation_seed(seed))
             mean, _ = evaluate_policy(model, eval_env, n_eval_episodes=10, deterministic=True)
             returns.append(mean)
             finals.append(model.temperature.value(0.0).item())

@@ -53,7 +53,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
-from benchmarks.common import RunResult, report, summary_table, write_csv
+from benchmarks.common import RunResult, evaluation_seed, report, summary_table, write_csv
 from sb3_maxent import MaxEntSAC
 from sb3_maxent.envs import register_env_package
 
@@ -212,7 +212,7 @@ def learning(args: argparse.Namespace) -> None:
                 model.learn(args.steps)
                 seconds = time.perf_counter() - start
                 eval_env = Monitor(gym.make(env_id))
-                eval_env.reset(seed=10_000 + seed)
+                eval_env.reset(seed=evaluation_seed(seed))
                 mean, std = evaluate_policy(model, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True)
                 result = RunResult(
                     name, env_id, seed, args.steps, float(mean), float(std), args.steps / seconds, seconds
