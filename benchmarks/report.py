@@ -56,6 +56,22 @@ def _rng() -> np.random.RandomState:
     return np.random.RandomState(BOOTSTRAP_SEED)
 
 
+#: What a run logs beside its return (issue 18), the CSV's column -> its name on the page: the critics' mean Q and
+#: mean target, the policy's entropy beside its target (where the coefficient is learned), and the entropy coefficient.
+DIAGNOSTICS = {
+    "q_mean": "mean Q",
+    "target_q_mean": "mean target Q",
+    "entropy": "entropy",
+    "target_entropy": "target entropy",
+    "ent_coef": "ent_coef",
+}
+
+
+def _number(text: str | None) -> float | None:
+    """A CSV cell as a number; None where the run logs no such value (an empty cell, or a column older CSVs lack)."""
+    return float(text) if text not in (None, "") else None
+
+
 def read_runs(out: Path) -> list[dict[str, Any]]:
     """Every finished run under ``out``: its identity, learning curve and speed."""
     runs = []
@@ -78,6 +94,7 @@ def read_runs(out: Path) -> list[dict[str, Any]]:
                 "auc": float(np.mean([float(r["return_mean"]) for r in rows])),
                 "speed": float(last["env_steps_per_cpu_second"]),
                 "cpu": _cpu_of(rows),
+                "diagnostics": {key: _number(last.get(key)) for key in DIAGNOSTICS},
             }
         )
     return runs
@@ -279,6 +296,42 @@ def task_tables(runs: list[dict[str, Any]], suite_name: str) -> str:
                 + ".",
             ]
         out.append("\n".join(rows))
+    return "\n\n".join(out)
+
+
+def diagnostics_tables(runs: list[dict[str, Any]], suite_name: str) -> str:
+    """Per task, each variant's :data:`DIAGNOSTICS` at its last evaluation, one value per seed in seed order, so that
+    a run whose Q-values diverge is told from one that explores too little. A variant that logs none of them (DQN
+    and QR-DQN log only their loss) is named under the table; a value it does not log is a dash."""
+    suite = SUITES[suite_name]
+    out = []
+    for env_id, budget in suite.tasks.items():
+        task_runs = [r for r in runs if r["env_id"] == env_id and r["n_timesteps"] == budget]
+        rows, silent = [], []
+        for name in variant_names(suite, None):
+            group = sorted((r for r in task_runs if r["variant"] == name), key=lambda r: r["seed"])
+            if not group:
+                continue
+            if all(r["diagnostics"][key] is None for r in group for key in DIAGNOSTICS):
+                silent.append(name)
+                continue
+            cells = [
+                ", ".join("—" if r["diagnostics"][key] is None else f"{r['diagnostics'][key]:.4g}" for r in group)
+                for key in DIAGNOSTICS
+            ]
+            rows.append(f"| {name} | {', '.join(str(r['seed']) for r in group)} | " + " | ".join(cells) + " |")
+        if not rows:
+            continue
+        text = [
+            f"**{env_id}** ({budget // 1000}k steps)",
+            "",
+            "| variant | seeds | " + " | ".join(DIAGNOSTICS.values()) + " |",
+            "|---|---|" + "---|" * len(DIAGNOSTICS),
+            *rows,
+        ]
+        if silent:
+            text += ["", f"{' and '.join(silent)} {'logs' if len(silent) == 1 else 'log'} none of them."]
+        out.append("\n".join(text))
     return "\n\n".join(out)
 
 
@@ -574,6 +627,15 @@ def curve_figure(runs: list[dict[str, Any]], suite_name: str, folder: Path) -> l
     return paths
 
 
+DIAGNOSTICS_NOTE = (
+    "What each run logged at its last evaluation (its CSV's last row; TensorBoard has them at every update), one "
+    "value per seed: the critics' mean Q and mean target on the last batch, the policy's entropy beside the target "
+    "that a learned entropy coefficient steers it to, and the coefficient (SB3's `ent_coef`). Q-values that "
+    "diverge show in the first two columns; a policy that explores too little, or one that stays near uniform, in "
+    "the entropy and the coefficient."
+)
+
+
 def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_path: Path) -> str:
     runs = read_runs(out)
     sections = [
@@ -624,7 +686,7 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "learned: a near-uniform SACD policy's argmax can be one action for the whole game, which scores alike in "
         "every game (on Space Invaders 0, 270 or 285, by the action; `python -m "
         "benchmarks.atari_constant_actions` prints each action's score), so read SACD's Atari returns beside the "
-        "SACD page's diagnostics.",
+        "suite's diagnostics (its entropy against log|A|, the uniform policy's).",
         "",
         "Verdicts are written per variant once it and the baseline have every planned run (all tasks, all seeds), "
         "by one rule: rliable's probability of improvement over the baseline, on the final return or, for claims "
@@ -661,6 +723,9 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
             sections += ["", "### Aggregate", "", "Not enough finished runs for an aggregate yet."]
         sections += _figure_lines(curve_figure(suite_runs, suite_name, figures_folder))
         sections += ["", "### Per task", "", task_tables(suite_runs, suite_name)]
+        diagnostics = diagnostics_tables(suite_runs, suite_name)
+        if diagnostics:
+            sections += ["", "### Diagnostics at the last evaluation", "", DIAGNOSTICS_NOTE, "", diagnostics]
     text = "\n".join(sections) + "\n"
     page_path.write_text(text)
     return text

@@ -59,17 +59,19 @@ def test_a_run_writes_its_curve_and_a_finished_run_is_never_repeated(tmp_path, c
     assert not list(tmp_path.rglob("*.tmp"))
 
 
-def _fake_run(folder, suite, variant, env_id, seed, steps, returns, cpu="", speed=100):
-    """One run's CSV; ``cpu`` is one CPU for every row, or a list of one per row (a run resumed elsewhere)."""
+def _fake_run(folder, suite, variant, env_id, seed, steps, returns, cpu="", speed=100, fields=None, **logged):
+    """One run's CSV; ``cpu`` is one CPU for every row, or a list of one per row (a run resumed elsewhere);
+    ``logged`` are the diagnostics of its last row; ``fields`` the CSV's columns, if not the runner's."""
     cpus = [cpu] * len(returns) if isinstance(cpu, str) else cpu
     path = run.Job(suite, variant, env_id, seed, steps).path(folder)
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=run.FIELDS)
+        writer = csv.DictWriter(file, fieldnames=fields or run.FIELDS, extrasaction="ignore")
         writer.writeheader()
         for i, value in enumerate(returns):
             writer.writerow(
-                dict(
+                (logged if i == len(returns) - 1 else {})
+                | dict(
                     suite=suite,
                     variant=variant,
                     env_id=env_id,
@@ -114,6 +116,26 @@ def test_the_task_table_says_which_cpus_its_speeds_come_from(tmp_path):
     _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 4, 20_000, [-1200, -150], ["EPYC", "Xeon"], 95)
     text = report.task_tables(report.read_runs(tmp_path), "precision")
     assert "1 on several CPUs (EPYC + Xeon)" in text and "100 (EPYC, 2)" in text
+
+
+def test_the_diagnostics_table_gives_each_seeds_last_logged_values(tmp_path):
+    """Issue 18's diagnostics, as each run logged them at its last evaluation: a value per seed in seed order, a dash
+    where a run does not log one, and a variant that logs none (DQN) named under the table, not given a row."""
+    for seed, q, entropy, alpha in ((1, 80.5, 0.3228, 0.4221), (0, -100.12, 0.6641, 0.00044)):
+        logged = dict(q_mean=q, target_q_mean=q + 0.5, entropy=entropy, target_entropy=0.3466, ent_coef=alpha)
+        _fake_run(tmp_path, "discrete", "SACD", "CartPole-v1", seed, 50_000, [100, 200], **logged)
+        _fake_run(tmp_path, "discrete", "DQN", "CartPole-v1", seed, 50_000, [100, 200])
+    _fake_run(tmp_path, "discrete", "SoftDQN", "CartPole-v1", 0, 50_000, [100, 200], entropy=0.0125, ent_coef=0.01)
+    # a CSV older than the diagnostics, without their columns: its variant logs none of them
+    old_fields = [f for f in run.FIELDS if f not in report.DIAGNOSTICS]
+    _fake_run(tmp_path, "discrete", "QR-DQN", "CartPole-v1", 0, 50_000, [100, 200], fields=old_fields)
+    text = report.diagnostics_tables(report.read_runs(tmp_path), "discrete")
+    assert "| variant | seeds | mean Q | mean target Q | entropy | target entropy | ent_coef |" in text
+    assert "| SACD | 0, 1 | -100.1, 80.5 | -99.62, 81 | 0.6641, 0.3228 | 0.3466, 0.3466 | 0.00044, 0.4221 |" in text
+    assert "| SoftDQN | 0 | — | — | 0.0125 | — | 0.01 |" in text
+    assert "DQN and QR-DQN log none of them." in text and "| DQN |" not in text
+    assert "Acrobot-v1" not in text  # no run there
+    assert report.diagnostics_tables(report.read_runs(tmp_path), "precision") == ""
 
 
 def test_one_set_of_runs_gets_one_interval_wherever_it_is_shown():
