@@ -629,8 +629,9 @@ def curve_figure(runs: list[dict[str, Any]], suite_name: str, folder: Path) -> l
 
 DIAGNOSTICS_NOTE = (
     "What each run logged at its last evaluation (its CSV's last row; TensorBoard has them at every update), one "
-    "value per seed: the critics' mean Q and mean target on the last batch, the policy's entropy beside the target "
-    "that a learned entropy coefficient steers it to, and the coefficient (SB3's `ent_coef`). Q-values that "
+    "value per seed, each a mean over the gradient steps of the last update (one `train()` call): the critics' "
+    "mean Q and mean target, the policy's entropy beside the target that a learned entropy coefficient steers it "
+    "to, and the coefficient (SB3's `ent_coef`). Q-values that "
     "diverge show in the first two columns; a policy that explores too little, or one that stays near uniform, in "
     "the entropy and the coefficient."
 )
