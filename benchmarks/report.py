@@ -628,12 +628,12 @@ def curve_figure(runs: list[dict[str, Any]], suite_name: str, folder: Path) -> l
 
 
 DIAGNOSTICS_NOTE = (
-    "What each run logged at its last evaluation (its CSV's last row; TensorBoard has them at every update), one "
-    "value per seed, each a mean over the gradient steps of the last update (one `train()` call): the critics' "
-    "mean Q and mean target, the policy's entropy beside the target that a learned entropy coefficient steers it "
-    "to, and the coefficient (SB3's `ent_coef`). Q-values that "
-    "diverge show in the first two columns; a policy that explores too little, or one that stays near uniform, in "
-    "the entropy and the coefficient."
+    "What each run logged at its last evaluation (its CSV's last row; a run with a TensorBoard log has them at "
+    "every update, under `train/`), one value per seed, each a mean over the gradient steps of the last update "
+    "(one `train()` call): the critics' mean Q and mean target, the policy's entropy beside the target that a "
+    "learned entropy coefficient steers it to, and the coefficient (SB3's `ent_coef`). Q-values that diverge show "
+    "in the first two columns; a policy that explores too little, or one that stays near uniform, in the entropy "
+    "and the coefficient."
 )
 
 
