@@ -361,7 +361,7 @@ def test_bf16_sql_particles_are_squashed_in_float32():
     """SQL's sampler ends in tanh, and SVGD's barrier log(1 - a^2 + 1e-6) reads its particles. Under bf16 autocast
     the particles are float32: a pre-tanh output of 5 gives a = 0.99991 and a barrier of -8.6, where a bfloat16
     tanh rounds a to 1 and gives log(1e-6) = -13.8."""
-    from sb3_maxent.common.svgd import squashed_log_target
+    from sb3_maxent.sql.svgd import squashed_log_target
 
     model = SQL("MlpPolicy", "Pendulum-v1", precision="bf16", policy_kwargs=dict(net_arch=[8]), seed=0)
     last = model.actor.net[-2]

@@ -7,7 +7,7 @@ import pytest
 import torch as th
 
 from sb3_maxent import MaxEntSAC
-from sb3_maxent.common.exploration import oac_shifted_mean, q_upper_bound
+from sb3_maxent.maxent_sac.exploration import oac_shifted_mean, q_upper_bound
 
 SMALL = dict(buffer_size=500, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 

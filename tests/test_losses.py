@@ -143,7 +143,7 @@ def test_soft_value_td_target_by_hand():
 
 
 def test_svgd_target_and_surrogate_by_hand():
-    from sb3_maxent.common.svgd import SQUASH_EPS, squashed_log_target, svgd_surrogate_loss
+    from sb3_maxent.sql.svgd import SQUASH_EPS, squashed_log_target, svgd_surrogate_loss
 
     # Q = 1, alpha = 0.5, a = (0.5, 0): 2 + log(0.75 + eps) + log(1 + eps)
     value = squashed_log_target(th.tensor([1.0]), 0.5, th.tensor([[0.5, 0.0]]))

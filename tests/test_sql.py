@@ -9,9 +9,9 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_maxent import SQL
 from sb3_maxent.common.losses import importance_sampled_soft_value
-from sb3_maxent.common.svgd import MIN_BANDWIDTH, median_bandwidth, rbf_kernel, svgd_direction
 from sb3_maxent.sql import sql as sql_module
 from sb3_maxent.sql.sql import svgd_particle_split
+from sb3_maxent.sql.svgd import MIN_BANDWIDTH, median_bandwidth, rbf_kernel, svgd_direction
 
 SMALL = dict(buffer_size=500, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 

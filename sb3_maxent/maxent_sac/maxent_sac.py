@@ -24,10 +24,10 @@ from sb3_maxent.common.entropies import (
     make_entropy_measure,
     tsallis_clamped_fraction,
 )
-from sb3_maxent.common.exploration import oac_shifted_mean, q_upper_bound
 from sb3_maxent.common.losses import actor_loss, soft_target
 from sb3_maxent.common.observations import repeat_observations
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
+from sb3_maxent.maxent_sac.exploration import oac_shifted_mean, q_upper_bound
 from sb3_maxent.maxent_sac.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 

@@ -19,8 +19,8 @@ from sb3_maxent.common.entropies import knn_entropy
 from sb3_maxent.common.losses import importance_sampled_soft_value, soft_value_td_target
 from sb3_maxent.common.observations import repeat_observations
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
-from sb3_maxent.common.svgd import squashed_log_target, svgd_direction, svgd_surrogate_loss
 from sb3_maxent.sql.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SQLPolicy, SVGDSampler
+from sb3_maxent.sql.svgd import squashed_log_target, svgd_direction, svgd_surrogate_loss
 
 
 def svgd_particle_split(n_particles: int, kernel_update_ratio: float) -> tuple[int, int]:
@@ -40,7 +40,7 @@ class SQL(MaxEntOffPolicyAlgorithm):
     by importance sampling over ``n_value_particles`` actions drawn uniformly from the action box
     (:func:`~sb3_maxent.common.losses.importance_sampled_soft_value`, eq. 10). The sampler
     ``a = f(s, xi)`` follows the Stein variational direction towards ``exp(Q(s, a) / alpha)``
-    (:func:`~sb3_maxent.common.svgd.svgd_direction`, eq. 13). Of ``n_svgd_particles`` samples per state,
+    (:func:`~sb3_maxent.sql.svgd.svgd_direction`, eq. 13). Of ``n_svgd_particles`` samples per state,
     a fraction ``kernel_update_ratio`` are the particles that are moved, and the rest are the fixed particles
     where the target's score is taken (the authors' meaning of the argument). The surrogate loss is
     ``-mean(sg(phi(a)) . f(s, xi))``. Choices, against the authors' code (github.com/haarnoja/softqlearning):
