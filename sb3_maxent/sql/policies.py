@@ -14,13 +14,12 @@ from stable_baselines3.common.torch_layers import (
     FlattenExtractor,
     NatureCNN,
     create_mlp,
-    get_actor_critic_arch,
 )
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
 from sb3_maxent.common.critics import BatchedContinuousCritic, float32_q_outputs
-from sb3_maxent.common.optimizers import policy_optimizer_kwargs
+from sb3_maxent.common.policies import ActorCriticTargetPolicy
 from sb3_maxent.common.serialization import SafePolicyLoadMixin
 
 
@@ -96,11 +95,12 @@ class SVGDSampler(SafePolicyLoadMixin, BasePolicy):
         return self(observation, deterministic)
 
 
-class SQLPolicy(SafePolicyLoadMixin, BasePolicy):
+class SQLPolicy(ActorCriticTargetPolicy):
     """SVGD sampler (``actor``), soft Q-networks (``critic``) and target Q-networks (``critic_target``) of SQL.
 
     The Q-networks are SB3's ``ContinuousCritic`` (batched by default, as MaxEntSAC's). The parameters follow
-    SB3's ``SACPolicy``; the others:
+    SB3's ``SACPolicy`` (``net_arch`` is ``[256, 256]`` by default also after a ``NatureCNN``, and the critics
+    never share the sampler's features extractor); the others:
 
     :param n_critics: number of Q-networks (1, the paper's, by default; with more, their minimum is used)
     :param noise_dim: dimension of the sampler's noise (default: the action dimension)
@@ -108,6 +108,7 @@ class SQLPolicy(SafePolicyLoadMixin, BasePolicy):
     :param fused_optimizer: give Adam ``fused=True`` (the same update to float rounding)
     """
 
+    actor_class = SVGDSampler
     actor: SVGDSampler
     critic: ContinuousCritic
     critic_target: ContinuousCritic
@@ -129,57 +130,24 @@ class SQLPolicy(SafePolicyLoadMixin, BasePolicy):
         batched_critics: bool = True,
         fused_optimizer: bool = True,
     ):
+        self.noise_dim, self.batched_critics = noise_dim, bool(batched_critics)
         super().__init__(
             observation_space,
             action_space,
-            features_extractor_class,
-            features_extractor_kwargs,
+            lr_schedule,
+            net_arch=[256, 256] if net_arch is None else net_arch,
+            activation_fn=activation_fn,
+            features_extractor_class=features_extractor_class,
+            features_extractor_kwargs=features_extractor_kwargs,
+            normalize_images=normalize_images,
             optimizer_class=optimizer_class,
             optimizer_kwargs=optimizer_kwargs,
+            n_critics=n_critics,
+            share_features_extractor=False,
+            fused_optimizer=fused_optimizer,
             squash_output=True,
-            normalize_images=normalize_images,
+            actor_kwargs={"noise_dim": noise_dim},
         )
-        if net_arch is None:
-            net_arch = [256, 256]
-        actor_arch, critic_arch = get_actor_critic_arch(net_arch)
-        self.net_arch, self.activation_fn = net_arch, activation_fn
-        self.n_critics, self.noise_dim = n_critics, noise_dim
-        self.batched_critics, self.fused_optimizer = bool(batched_critics), bool(fused_optimizer)
-        common = {
-            "observation_space": self.observation_space,
-            "action_space": self.action_space,
-            "activation_fn": activation_fn,
-            "normalize_images": normalize_images,
-        }
-        self.actor_kwargs = {**common, "net_arch": actor_arch, "noise_dim": noise_dim}
-        self.critic_kwargs = {
-            **common,
-            "net_arch": critic_arch,
-            "n_critics": n_critics,
-            "share_features_extractor": False,
-        }
-        self._build(lr_schedule)
-
-    def _build(self, lr_schedule: Schedule) -> None:
-        self.actor = self.make_actor()
-        self.actor.optimizer = self.optimizer_class(
-            self.actor.parameters(),
-            lr=lr_schedule(1),  # type: ignore[call-arg]
-            **policy_optimizer_kwargs(self),
-        )
-        self.critic = self.make_critic()
-        self.critic_target = self.make_critic()
-        self.critic_target.load_state_dict(self.critic.state_dict())
-        self.critic_target.set_training_mode(False)
-        self.critic.optimizer = self.optimizer_class(
-            self.critic.parameters(),
-            lr=lr_schedule(1),  # type: ignore[call-arg]
-            **policy_optimizer_kwargs(self),
-        )
-
-    def make_actor(self, features_extractor: BaseFeaturesExtractor | None = None) -> SVGDSampler:
-        actor_kwargs = self._update_features_extractor(self.actor_kwargs, features_extractor)
-        return SVGDSampler(**actor_kwargs).to(self.device)
 
     def make_critic(self, features_extractor: BaseFeaturesExtractor | None = None) -> ContinuousCritic:
         critic_kwargs = self._update_features_extractor(self.critic_kwargs, features_extractor)
@@ -188,31 +156,8 @@ class SQLPolicy(SafePolicyLoadMixin, BasePolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(
-            net_arch=self.net_arch,
-            activation_fn=self.activation_fn,
-            n_critics=self.n_critics,
-            noise_dim=self.noise_dim,
-            batched_critics=self.batched_critics,
-            fused_optimizer=self.fused_optimizer,
-            lr_schedule=self._dummy_schedule,
-            optimizer_class=self.optimizer_class,
-            optimizer_kwargs=self.optimizer_kwargs,
-            features_extractor_class=self.features_extractor_class,
-            features_extractor_kwargs=self.features_extractor_kwargs,
-        )
+        data.update(noise_dim=self.noise_dim, batched_critics=self.batched_critics)
         return data
-
-    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
-        return self._predict(obs, deterministic)
-
-    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
-        return self.actor(observation, deterministic)
-
-    def set_training_mode(self, mode: bool) -> None:
-        self.actor.set_training_mode(mode)
-        self.critic.set_training_mode(mode)
-        self.training = mode
 
 
 MlpPolicy = SQLPolicy
