@@ -16,7 +16,6 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_maxent import DSPG, SACD, SQL, MaxEntSAC, SoftDQN
 from sb3_maxent.cli import main
-from sb3_maxent.common.checks import NonFiniteValueError, VecCheckFinite
 from sb3_maxent.common.serialization import (
     ModelLoadError,
     add_safe_globals,
@@ -24,6 +23,7 @@ from sb3_maxent.common.serialization import (
     load_vec_normalize,
     safe_loads,
 )
+from sb3_maxent.zoo.checks import NonFiniteValueError, VecCheckFinite
 from sb3_maxent.zoo.hyperparams import ConfigError, load_hyperparams
 
 MODELS = [(SACD, "CartPole-v1"), (MaxEntSAC, "Pendulum-v1"), (SoftDQN, "CartPole-v1"), (DSPG, "Pendulum-v1")]

@@ -7,7 +7,7 @@ callbacks, the objective, is rl_zoo3's):
 - hyperparameter files and ``--hyperparams`` values are read by :mod:`sb3_maxent.zoo.hyperparams`
   (safe YAML, literals only, allow-listed class names, unknown keys refused with a suggestion), so
   rl_zoo3's ``eval`` of strings never sees a string,
-- every env is wrapped in :class:`~sb3_maxent.common.checks.VecCheckFinite` unless ``check_finite=False``,
+- every env is wrapped in :class:`~sb3_maxent.zoo.checks.VecCheckFinite` unless ``check_finite=False``,
 - VecNormalize statistics are read only when the config normalizes and ``-i`` names a trained agent, from
   ``<dir of the agent>/<env>/vecnormalize.pkl``, through the package's safe loader (rl_zoo3 unpickles
   ``./<env>/vecnormalize.pkl`` with plain pickle whenever it exists, even when the config does not normalize),
@@ -28,7 +28,7 @@ import optuna
 from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_maxent.common.checks import VecCheckFinite
+from sb3_maxent.zoo.checks import VecCheckFinite
 from sb3_maxent.zoo.hyperparams import (
     CONFIG_DIR,
     ConfigError,

@@ -4,7 +4,7 @@ SB3's ``VecCheckNan`` says *that* a value was not finite; :class:`VecCheckFinite
 the env id, the sub-env, the step number and the field, and raises at that step. The ``sb3-maxent``
 commands wrap every env with it (``--no-check-finite`` turns it off for speed)::
 
-    from sb3_maxent.common.checks import VecCheckFinite
+    from sb3_maxent.zoo.checks import VecCheckFinite
     env = VecCheckFinite(make_vec_env("Pendulum-v1", n_envs=4))
 """
 
