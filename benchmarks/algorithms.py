@@ -19,7 +19,8 @@ from typing import Any
 
 from stable_baselines3 import SAC
 
-from benchmarks.common import RunResult, read_csvs, report, run_once, summary_table, write_csv
+from benchmarks.run import run_once
+from benchmarks.tables import RunResult, read_csvs, result_line, summary_table, write_csv
 from sb3_maxent import DSPG, SQL, MaxEntSAC
 from sb3_maxent.envs import register_env_package
 
@@ -59,7 +60,7 @@ def main(argv: list[str] | None = None) -> None:
                 hyperparams = copy.deepcopy({**COMMON, **extra, "n_timesteps": args.steps})
                 result = run_once(name, algo_class, env_id, hyperparams, seed)
                 results.append(result)
-                print(report(result), flush=True)
+                print(result_line(result), flush=True)
                 write_csv(results, args.out / f"results_{env_id}{args.tag}.csv")
         print(summary_table(results))
 

@@ -6,7 +6,7 @@ whole game scores there.
 A deterministic policy that is nearly uniform (SACD's on Atari at 100k steps, see the SACD page) takes its argmax,
 which can be one action whatever the frame. Its evaluation then scores the same in every game, and the score is one
 of the numbers this prints; a learned policy's is not. The env is the runner's own evaluation env
-(:func:`benchmarks.run.atari_env`, seeded :func:`benchmarks.common.evaluation_seed`), and a game is scored whole and
+(:func:`benchmarks.envs.atari_env`, seeded :func:`benchmarks.envs.evaluation_seed`), and a game is scored whole and
 unclipped, as the runner's evaluations are. ``--env`` takes the atari suite's games only: an env id is data, and
 Gymnasium imports the module that an id of the form ``module:Env`` names.
 """
@@ -19,8 +19,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.evaluation import evaluate_policy
 
-from benchmarks.common import evaluation_seed
-from benchmarks.run import atari_env
+from benchmarks.envs import atari_env, evaluation_seed
 from benchmarks.suites import SUITES
 from sb3_maxent.envs import register_env_package
 

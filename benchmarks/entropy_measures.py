@@ -20,7 +20,8 @@ from typing import Any
 
 from stable_baselines3 import SAC
 
-from benchmarks.common import RunResult, read_csvs, report, run_once, summary_table, write_csv
+from benchmarks.run import run_once
+from benchmarks.tables import RunResult, read_csvs, result_line, summary_table, write_csv
 from sb3_maxent import SACD, MaxEntSAC
 from sb3_maxent.envs import register_env_package
 from sb3_maxent.zoo.hyperparams import load_hyperparams
@@ -84,7 +85,7 @@ def main() -> None:
                         hyperparams["n_entropy_samples"] = 8  # Rényi needs >= 2 samples per state
                 result = run_once(name, cls, env_id, hyperparams, seed)
                 results.append(result)
-                print(report(result), flush=True)
+                print(result_line(result), flush=True)
                 write_csv(results, args.out / csv_name(args.envs, args.seeds, args.variants))
     print(summary_table(results))
 

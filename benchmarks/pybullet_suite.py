@@ -36,7 +36,6 @@ from __future__ import annotations
 import argparse
 import copy
 import csv
-import time
 from pathlib import Path
 from typing import Any
 
@@ -44,8 +43,10 @@ import numpy as np
 import torch as th
 from stable_baselines3 import SAC
 
-from benchmarks.common import CurveEvaluator, plot_curves
+from benchmarks.envs import evaluation_env
+from benchmarks.run import LearningCurve, train
 from benchmarks.suites import PYBULLET_COMMON
+from benchmarks.tables import plot_curves
 from sb3_maxent import DSPG, SQL, EREReplayBuffer, MaxEntSAC, PrioritizedEREReplayBuffer, PrioritizedReplayBuffer
 from sb3_maxent.envs import register_env_package
 
@@ -111,23 +112,22 @@ def run_one(variant: str, env_id: str, seed: int, args: argparse.Namespace) -> d
     # a fresh copy per run: SB3's SAC writes use_sde into the policy_kwargs it is given
     kwargs = copy.deepcopy({**COMMON, **extra})
     model = algo_class("MlpPolicy", env_id, seed=seed, verbose=0, **kwargs)
-    evaluator = CurveEvaluator(env_id, seed, args.eval_freq, args.eval_episodes)
-    cpu, wall = time.process_time(), time.perf_counter()
-    model.learn(args.steps, callback=evaluator)
-    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
-    if not evaluator.steps or evaluator.steps[-1] != model.num_timesteps:
-        evaluator.evaluate()
+    curve = LearningCurve(evaluation_env(env_id, seed), args.eval_freq, args.eval_episodes)
+    train(model, curve, args.steps)
+    cpu, wall = curve.train_times()  # the evaluations left out
+    curve.evaluate_last()
+    returns = [row["return_mean"] for row in curve.rows]
     return {
         "variant": variant,
         "env_id": env_id,
         "seed": seed,
         "n_timesteps": args.steps,
-        "final_return": evaluator.returns[-1],
-        "auc": float(np.mean(evaluator.returns)),
-        "cpu_steps_per_second": args.steps / (cpu - evaluator.cpu_seconds),
-        "wall_steps_per_second": args.steps / (wall - evaluator.wall_seconds),
-        "eval_steps": " ".join(map(str, evaluator.steps)),
-        "eval_returns": " ".join(f"{r:.2f}" for r in evaluator.returns),
+        "final_return": returns[-1],
+        "auc": float(np.mean(returns)),
+        "cpu_steps_per_second": args.steps / cpu,
+        "wall_steps_per_second": args.steps / wall,
+        "eval_steps": " ".join(str(row["step"]) for row in curve.rows),
+        "eval_returns": " ".join(f"{r:.2f}" for r in returns),
     }
 
 

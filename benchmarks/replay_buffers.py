@@ -17,7 +17,6 @@ import argparse
 import statistics
 import time
 
-import gymnasium as gym
 import numpy as np
 import pybullet_envs_gymnasium  # noqa: F401 (registers the PyBullet envs)
 import torch as th
@@ -25,9 +24,8 @@ from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import EvalCallback
-from stable_baselines3.common.monitor import Monitor
 
-from benchmarks.common import evaluation_seed
+from benchmarks.envs import evaluation_env
 from sb3_maxent import EREReplayBuffer, MaxEntSAC, PrioritizedEREReplayBuffer, PrioritizedReplayBuffer
 from sb3_maxent.zoo.hyperparams import load_hyperparams
 
@@ -106,8 +104,7 @@ def bench_learning(args: argparse.Namespace) -> None:
         for seed in args.seeds:
             for name in VARIANTS:
                 model = make_model(name, env_id, seed)
-                eval_env = Monitor(gym.make(env_id))
-                eval_env.reset(seed=evaluation_seed(seed))
+                eval_env = evaluation_env(env_id, seed)
                 callback = EvalCallback(eval_env, n_eval_episodes=10, eval_freq=args.eval_freq, verbose=0)
                 start = time.perf_counter()
                 model.learn(args.steps, callback=callback)

@@ -42,11 +42,11 @@ import gymnasium as gym
 import numpy as np
 import yaml
 
-from benchmarks.run import DEFAULT_OUT
 from benchmarks.suites import (
     PUBLISHED,
     PUBLISHED_SOURCE,
     PYBULLET_COMMON,
+    RESULTS_DIR,
     RL_ZOO_HYPERPARAMS,
     SUITES,
     Suite,
@@ -55,7 +55,7 @@ from benchmarks.suites import (
 from sb3_maxent import DSPG, SQL, EREReplayBuffer, MaxEntSAC, PrioritizedReplayBuffer
 from sb3_maxent.envs import register_env_package
 
-RANDOM_SCORES = DEFAULT_OUT / "random_scores.csv"
+RANDOM_SCORES = RESULTS_DIR / "random_scores.csv"
 PAGE = Path("docs/results/benchmark.md")
 #: suites reported on a page of their own (``zoo``: ``python -m benchmarks.zoo_report``)
 OWN_PAGES = frozenset({"zoo"})
@@ -974,7 +974,7 @@ def aggregate_figures(stats: dict[str, Any], stem: str, folder: Path) -> list[Pa
 
 def curve_figure(runs: list[dict[str, Any]], suite_name: str, folder: Path) -> list[Path]:
     """The suite's learning curves, one panel per task, as ``<suite>_curves.png``."""
-    from benchmarks.common import plot_curves
+    from benchmarks.tables import plot_curves
 
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -1274,7 +1274,7 @@ def _figure_lines(paths: list[Path]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the runner's results folder")
+    parser.add_argument("--out", type=Path, default=RESULTS_DIR, help="the runner's results folder")
     parser.add_argument("--page", type=Path, default=PAGE)
     parser.add_argument("--figures", type=Path, default=FIGURES)
     parser.add_argument("--random-scores", action="store_true", help="measure the random policy per task and stop")

@@ -23,7 +23,8 @@ minute with the step it has reached, which ``--list`` shows. A claim is taken ov
 dead: when it names this machine's boot and process namespace and a process that no longer runs (by its pid and
 its start time, so a pid given since to another program does not keep the claim alive), as after a killed
 session; or, from any machine, when it has been left unrefreshed for 30 minutes. The claim is judged again after
-it is moved aside, so a runner that takes it over never removes the claim another runner has made meanwhile.
+it is moved aside, so a runner that takes it over never removes the claim another runner has made meanwhile
+(:mod:`benchmarks.claims`).
 Runs go part by part (the suite's ``parts``), then seed by seed, task by task: a benchmark cut short still holds
 whole seeds of the first comparisons. A run in progress writes a checkpoint, ``<csv stem>.ckpt.npz``, every 10
 minutes (:mod:`benchmarks.checkpoint`: data only, never unpickled), and a run started again resumes from it, so a
@@ -50,31 +51,27 @@ import multiprocessing
 import os
 import platform
 import re
-import socket
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.env_util import make_atari_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import KVWriter
-from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.utils import get_device
-from stable_baselines3.common.vec_env import VecFrameStack
 
-from benchmarks import checkpoint
-from benchmarks.common import evaluation_seed
-from benchmarks.suites import ATARI_FRAME_STACK, SUITES, Suite, check_borrowed, variant_names
+from benchmarks import checkpoint, claims
+from benchmarks.envs import atari_env, evaluation_env, evaluation_seed
+from benchmarks.suites import RESULTS_DIR, SUITES, Suite, check_borrowed, variant_names
+from benchmarks.tables import RunResult
 from sb3_maxent.common.precision import bf16_is_fast
 from sb3_maxent.envs import register_env_package
 
-DEFAULT_OUT = Path("docs/results/benchmark")
 #: the logger keys each evaluation row records, when the algorithm logs them
 DIAGNOSTICS = [
     "train/q_mean",
@@ -145,7 +142,8 @@ class _LastValues(KVWriter):
 
 class LearningCurve(BaseCallback):
     """Deterministic evaluations every ``eval_freq`` steps on a separately seeded env, with the training CPU time
-    (evaluations left out) and the diagnostics the algorithm logged last."""
+    (evaluations left out) and the diagnostics the algorithm logged last. With ``eval_freq`` 0 it only keeps the
+    training time (a study's run that records no curve)."""
 
     def __init__(self, eval_env: Any, eval_freq: int, n_episodes: int, claim_file: Path | None = None):
         super().__init__()
@@ -201,26 +199,22 @@ class LearningCurve(BaseCallback):
         self.eval_cpu += time.process_time() - cpu
         self.eval_wall += time.perf_counter() - wall
 
-    def _on_step(self) -> bool:
-        if self.num_timesteps % self.eval_freq == 0:
+    def evaluate_last(self) -> None:
+        """Evaluate at the model's last step, unless the last evaluation was made there."""
+        if not self.rows or self.rows[-1]["step"] != self.model.num_timesteps:
             self.evaluate()
-        if self.claim_file is not None and time.monotonic() - self.last_beat >= HEARTBEAT_S:
-            write_claim(self.claim_file, self.num_timesteps, self.model._total_timesteps)
+
+    def _on_step(self) -> bool:
+        if self.eval_freq and self.num_timesteps % self.eval_freq == 0:
+            self.evaluate()
+        if self.claim_file is not None and time.monotonic() - self.last_beat >= claims.HEARTBEAT_S:
+            claims.write_claim(self.claim_file, self.num_timesteps, self.model._total_timesteps)
             self.last_beat = time.monotonic()
         return True
 
 
-def evaluation_env(env_id: str, seed: int) -> Monitor:
-    """A run's evaluation env on a task that is not an Atari game: the env under a ``Monitor``, seeded
-    :func:`evaluation_seed` (its action space too)."""
-    eval_env = Monitor(gym.make(env_id))
-    eval_env.reset(seed=evaluation_seed(seed))
-    eval_env.action_space.seed(evaluation_seed(seed))
-    return eval_env
-
-
 def make_envs(job: Job) -> tuple[Any, Any]:
-    """The run's training env and its evaluation env, seeded :func:`~benchmarks.common.evaluation_seed`, each with
+    """The run's training env and its evaluation env, seeded :func:`~benchmarks.envs.evaluation_seed`, each with
     a ``Monitor`` under any wrapper, so that an evaluation returns the game's own score of whole episodes.
 
     The training env is the env id (the algorithm builds it, as SB3 does for a string), or on an Atari suite SB3's
@@ -231,12 +225,6 @@ def make_envs(job: Job) -> tuple[Any, Any]:
     if not SUITES[job.suite].atari:
         return job.env_id, evaluation_env(job.env_id, job.seed)
     return atari_env(job.env_id, job.seed), atari_env(job.env_id, evaluation_seed(job.seed))
-
-
-def atari_env(env_id: str, seed: int) -> VecFrameStack:
-    """The zoo's Atari env, as an Atari suite trains and evaluates on it: SB3's ``make_atari_env`` (its
-    ``AtariWrapper`` over a ``Monitor``) under ``VecFrameStack``."""
-    return VecFrameStack(make_atari_env(env_id, n_envs=1, seed=seed), ATARI_FRAME_STACK)
 
 
 def not_runnable_here(job: Job) -> str | None:
@@ -258,6 +246,38 @@ def checkpoint_file(job: Job, out: Path, checkpoint_dir: Path | None = None) -> 
     return checkpoint.checkpoint_path(csv_path)
 
 
+def train(
+    model: BaseAlgorithm,
+    curve: LearningCurve,
+    steps: int,
+    saved: Path | None = None,
+    identity: tuple | None = None,
+) -> None:
+    """Train ``model`` to ``steps`` env steps, ``curve`` evaluating as it goes: every benchmark run trains here.
+
+    With a checkpoint path ``saved`` (and the run's ``identity``, which the checkpoint must match), a run resumes from
+    the checkpoint there and keeps one every 10 minutes (:mod:`benchmarks.checkpoint`), where the model's class
+    supports it.
+    """
+    callbacks: list[BaseCallback] = [curve]
+    resume = False
+    if saved is not None:
+        saved.parent.mkdir(parents=True, exist_ok=True)
+        checkpointed = checkpoint.unsupported(model) is None
+        resume = checkpointed and saved.exists()
+        if resume:
+            try:
+                checkpoint.restore_run_state(model, curve, checkpoint.load(saved, identity))
+            except checkpoint.CheckpointError as error:  # the file is kept: deleting it is the user's call
+                raise RuntimeError(
+                    f"cannot resume from {saved}: {error} (delete it to start the run afresh)"
+                ) from error
+        if checkpointed:
+            callbacks.append(checkpoint.Checkpoints(saved, identity, curve))
+    if model.num_timesteps < steps:
+        model.learn(steps - model.num_timesteps, callback=callbacks, reset_num_timesteps=not resume)
+
+
 def run_job(
     job: Job,
     out: Path,
@@ -266,9 +286,9 @@ def run_job(
     claimed: bool = False,
     checkpoint_dir: Path | None = None,
 ) -> Path:
-    """Train and evaluate one run; write its CSV atomically (a half-written run never counts as done). A
-    ``claimed`` run refreshes its claim every ``HEARTBEAT_S`` with the step it has reached; its checkpoint is
-    :func:`checkpoint_file`'s."""
+    """Train and evaluate one run (:func:`train`); write its CSV atomically (a half-written run never counts as done).
+    A ``claimed`` run refreshes its claim every :data:`~benchmarks.claims.HEARTBEAT_S` with the step it has reached;
+    its checkpoint is :func:`checkpoint_file`'s."""
     reason = not_runnable_here(job)
     if reason:
         raise RuntimeError(f"not run: {reason}")
@@ -279,25 +299,12 @@ def run_job(
     policy = hyperparams.pop("policy", "MlpPolicy")
     env, eval_env = make_envs(job)
     model = suite.variants[job.variant].algo_class(policy, env, seed=job.seed, verbose=0, **hyperparams)
-    claim_file = job.path(out).with_suffix(".claim") if claimed else None
+    claim_file = claims.claim_file(job.path(out)) if claimed else None
     curve = LearningCurve(eval_env, eval_freq, eval_episodes, claim_file)
-    callbacks: list[BaseCallback] = [curve]
     saved = checkpoint_file(job, out, checkpoint_dir)
-    saved.parent.mkdir(parents=True, exist_ok=True)
     identity = (job.suite, job.variant, job.env_id, job.seed, job.steps, eval_freq, eval_episodes)
-    checkpointed = checkpoint.unsupported(model) is None
-    resume = checkpointed and saved.exists()
-    if resume:
-        try:
-            checkpoint.restore_run_state(model, curve, checkpoint.load(saved, identity))
-        except checkpoint.CheckpointError as error:  # the file is kept: deleting it is the user's call
-            raise RuntimeError(f"cannot resume from {saved}: {error} (delete it to start the run afresh)") from error
-    if checkpointed:
-        callbacks.append(checkpoint.Checkpoints(saved, identity, curve))
-    if model.num_timesteps < job.steps:
-        model.learn(job.steps - model.num_timesteps, callback=callbacks, reset_num_timesteps=not resume)
-    if not curve.rows or curve.rows[-1]["step"] != model.num_timesteps:
-        curve.evaluate()
+    train(model, curve, job.steps, saved, identity)
+    curve.evaluate_last()
     path = job.path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(f".{os.getpid()}.tmp")
@@ -318,6 +325,46 @@ def run_job(
     os.replace(tmp, path)
     saved.unlink(missing_ok=True)
     return path
+
+
+def run_once(
+    name: str,
+    algo_class: type[BaseAlgorithm],
+    env_id: str,
+    hyperparams: dict,
+    seed: int,
+    n_eval_episodes: int = 10,
+    eval_freq: int = 0,
+    curve_episodes: int = 5,
+) -> RunResult:
+    """A study's run, outside the suites: train from scratch for ``hyperparams["n_timesteps"]`` steps
+    (:func:`train`), then evaluate ``n_eval_episodes`` deterministic episodes on a fresh evaluation env.
+
+    With ``eval_freq > 0`` the run also records a learning curve (``curve_episodes`` deterministic episodes
+    every ``eval_freq`` steps); env-steps/s then leaves the curve's evaluations out.
+    """
+    th.set_num_threads(1)
+    hyperparams = dict(hyperparams)
+    n_timesteps = int(hyperparams.pop("n_timesteps"))
+    policy = hyperparams.pop("policy", "MlpPolicy")
+    model = algo_class(policy, env_id, seed=seed, verbose=0, **hyperparams)
+    curve = LearningCurve(evaluation_env(env_id, seed) if eval_freq > 0 else None, eval_freq, curve_episodes)
+    train(model, curve, n_timesteps)
+    _, train_seconds = curve.train_times()
+    eval_env = evaluation_env(env_id, seed)
+    mean, std = evaluate_policy(model, eval_env, n_eval_episodes=n_eval_episodes, deterministic=True)
+    return RunResult(
+        name,
+        env_id,
+        seed,
+        n_timesteps,
+        float(mean),
+        float(std),
+        n_timesteps / train_seconds,
+        train_seconds,
+        " ".join(str(row["step"]) for row in curve.rows),
+        " ".join(f"{row['return_mean']:.2f}" for row in curve.rows),
+    )
 
 
 def plan(
@@ -348,177 +395,29 @@ def plan(
     return jobs
 
 
-#: A run in progress rewrites its claim this often (seconds), with the step it has reached.
-HEARTBEAT_S = 60
-#: A claim not rewritten for this long (seconds) is taken to be left by a process that died, and is taken over.
-CLAIM_TIMEOUT_S = 30 * 60
-
-
-def process_space() -> str:
-    """Where a pid means one process: this boot of this kernel and this pid namespace (Linux), as
-    ``<boot id>/<namespace inode>``; ``-`` where either is unknown. Host names are no such mark, since machines that
-    share a results folder may have one name."""
-    try:
-        boot = Path("/proc/sys/kernel/random/boot_id").read_text().strip()
-        namespace = os.readlink("/proc/self/ns/pid")
-    except OSError:
-        return "-"
-    inode = namespace.partition("[")[2].rstrip("]")
-    return f"{boot}/{inode}" if boot and inode.isdigit() and " " not in boot else "-"
-
-
-def process_start(pid: int) -> str:
-    """When a process started, in clock ticks after boot (field 22 of Linux's ``/proc/<pid>/stat``), as text; ``-``
-    where unknown. With its pid and :func:`process_space` it names one process: a pid that the kernel has given to
-    another process since has another start."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return "-"
-    after_name = stat.rpartition(")")[2].split()  # field 2, the name in parentheses, may hold spaces
-    return after_name[19] if len(after_name) > 19 and after_name[19].isdigit() else "-"
-
-
-def write_claim(marker: Path, step: int = 0, steps: int = 0) -> None:
-    """Write a claim's line, ``<host> <pid> <step> <steps> <process space> <process start>``, atomically: the file
-    exists all along, so no other process can create it meanwhile, and its modification time says the run is
-    alive."""
-    tmp = marker.parent / f"{marker.name}.{os.getpid()}.tmp"
-    pid = os.getpid()
-    tmp.write_text(f"{socket.gethostname()} {pid} {step} {steps} {process_space()} {process_start(pid)}\n")
-    os.replace(tmp, marker)
-
-
-def _pid_runs(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)  # signal 0 sends nothing: it only asks whether the pid exists
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # it exists, run by another user
-        return True
-    return True
-
-
-def left_by_dead_process(fields: list[str]) -> bool:
-    """Whether a claim's line names a process that is known to have died: one in this process space whose pid no
-    longer runs, or whose pid now runs a process of another start (the kernel has given the pid to another program).
-    A claim from elsewhere, from an older runner (four fields), or whose pid runs with no start to compare (five
-    fields, or a start unknown) is not known dead, and waits for ``CLAIM_TIMEOUT_S``."""
-    if len(fields) not in (5, 6) or not fields[1].isdigit() or fields[4] == "-" or fields[4] != process_space():
-        return False
-    pid = int(fields[1])
-    if not _pid_runs(pid):
-        return True
-    return len(fields) == 6 and fields[5] != "-" and process_start(pid) not in ("-", fields[5])
-
-
-def _claim_fields(marker: Path) -> list[str]:
-    try:
-        return marker.read_text().split()
-    except OSError:  # gone meanwhile, or unreadable: no process is named
-        return []
-
-
-def _is_stale(marker: Path) -> bool:
-    """Whether a claim is to be taken over: not rewritten for ``CLAIM_TIMEOUT_S``, or left by a process known to be
-    dead (:func:`left_by_dead_process`)."""
-    try:
-        age = time.time() - marker.stat().st_mtime
-    except OSError:  # gone meanwhile: nothing to take over
-        return False
-    return age > CLAIM_TIMEOUT_S or left_by_dead_process(_claim_fields(marker))
-
-
-def _take_over(marker: Path) -> None:
-    """Remove a stale claim, but never one that another process has written since it was judged stale.
-
-    Two runners may judge one stale claim at once. Unlinking it by name would let the slower one remove the claim
-    the faster one has just made, and both would run the run. So the claim is first renamed to a name of this
-    process's own (one process wins the rename of any one file), and judged again there: a fresh claim found so is
-    put back where no claim is (``os.link`` fails on an existing name; without hard links, ``os.replace``)."""
-    held = marker.parent / f"{marker.name}.{os.getpid()}.taken.tmp"
-    try:
-        os.rename(marker, held)
-    except FileNotFoundError:  # gone meanwhile: the exclusive create in :func:`claim` decides
-        return
-    if not _is_stale(held):
-        try:
-            os.link(held, marker)
-        except FileExistsError:  # its process's heartbeat, or a third runner, has written the name again
-            pass
-        except OSError:  # a filesystem without hard links
-            os.replace(held, marker)
-    held.unlink(missing_ok=True)
-
-
-def claim(job: Job, out: Path) -> bool:
-    """Claim a run for this process: create ``<csv>.claim`` atomically. False when the run is done, or claimed by
-    another live process (here or on another machine sharing ``out``); a stale claim (:func:`_is_stale`) is taken
-    over (:func:`_take_over`)."""
-    path = job.path(out)
-    if path.exists():
-        return False
-    marker = path.with_suffix(".claim")
-    marker.parent.mkdir(parents=True, exist_ok=True)
-    if _is_stale(marker):
-        _take_over(marker)
-    try:
-        os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
-    except FileExistsError:
-        return False
-    write_claim(marker, 0, job.steps)
-    return True
-
-
 def claim_status(job: Job, out: Path, checkpoint_dir: Path | None = None) -> str:
-    """What ``--list`` says of a run: ``done``, ``todo``, or ``running`` with who runs it and how far it has come."""
-    path = job.path(out)
-    if path.exists():
-        return f"done     {path}"
-    marker = path.with_suffix(".claim")
-    saved = checkpoint_file(job, out, checkpoint_dir)
-    resumes = ""
-    if saved.exists():
-        try:
-            resumes = f"; its checkpoint is at step {checkpoint.read_meta(saved)['step']}"
-        except (checkpoint.CheckpointError, KeyError):
-            resumes = f"; its checkpoint {saved.name} cannot be read"
-    try:
-        age = time.time() - marker.stat().st_mtime
-        fields = marker.read_text().split()
-    except OSError:
-        return f"todo     {path}" + (f"  ({resumes[2:]})" if resumes else "")
-    if age > CLAIM_TIMEOUT_S:
-        return f"todo     {path}  (its claim was last refreshed {age / 60:.0f} min ago: to be taken over{resumes})"
-    if left_by_dead_process(fields):
-        return f"todo     {path}  (its claim's process, pid {fields[1]} here, has died: to be taken over{resumes})"
-    if len(fields) in (4, 5, 6) and fields[2].isdigit() and fields[3].isdigit():
-        host, pid, step, steps = fields[:4]
-        return f"running  {path}  (step {step} of {steps}, on {host} pid {pid}, refreshed {age:.0f} s ago{resumes})"
-    return f"running  {path}" + (f"  ({resumes[2:]})" if resumes else "")
-
-
-#: A file of this name in the results folder makes every runner on it finish its current runs and start no other.
-STOP_FILE = "STOP"
+    """What ``--list`` says of a run (:func:`benchmarks.claims.status`): ``done``, ``todo``, or ``running`` with who
+    runs it and how far it has come."""
+    return claims.status(job.path(out), checkpoint_file(job, out, checkpoint_dir))
 
 
 def _run_job_in_worker(args: tuple) -> tuple[Job, str]:
     """One job in a worker: ``(job, out, eval_freq, eval_episodes[, checkpoint_dir])``."""
     job, out, eval_freq, eval_episodes, *rest = args
     checkpoint_dir = rest[0] if rest else None
-    if (out / STOP_FILE).exists():
-        return job, f"not started: {out / STOP_FILE} exists"
+    if claims.stop_requested(out):
+        return job, f"not started: {out / claims.STOP_FILE} exists"
     reason = not_runnable_here(job)
     if reason:
         return job, f"not started: {reason}"
-    if not claim(job, out):
+    if not claims.claim(job.path(out), job.steps):
         return job, "skipped: done or claimed by another process"
     try:
         return job, str(run_job(job, out, eval_freq, eval_episodes, claimed=True, checkpoint_dir=checkpoint_dir))
     except Exception as error:  # one failed run must not stop the others; it is reported and not written
         return job, f"FAILED: {type(error).__name__}: {error}"
     finally:
-        job.path(out).with_suffix(".claim").unlink(missing_ok=True)
+        claims.release(job.path(out))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -529,7 +428,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", nargs="+", type=int, help="seeds (default: the suite's, per task)")
     parser.add_argument("--steps", type=int, help="env steps per run (default: the suite's budget per task)")
     parser.add_argument("--workers", type=int, default=1, help="runs in parallel, one process each")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="results folder (one CSV per run)")
+    parser.add_argument("--out", type=Path, default=RESULTS_DIR, help="results folder (one CSV per run)")
     parser.add_argument(
         "--checkpoint-dir",
         type=Path,

@@ -12,14 +12,12 @@ from __future__ import annotations
 
 import argparse
 
-import gymnasium as gym
 import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.monitor import Monitor
 
-from benchmarks.common import evaluation_seed
+from benchmarks.envs import evaluation_env
 from sb3_maxent import SACD
 from sb3_maxent.zoo.hyperparams import load_hyperparams
 
@@ -58,9 +56,7 @@ def main() -> None:
             model = SACD(hyperparams.pop("policy"), args.env, seed=seed, target_entropy_ratio=ratio, **hyperparams)
             callback = MaxAlpha()
             model.learn(args.steps, callback=callback)
-            eval_env = Monitor(gym.make(args.env))
-            eval_env.reset(seed=evaluation_seed(seed))
-            mean, _ = evaluate_policy(model, eval_env, n_eval_episodes=10, deterministic=True)
+            mean, _ = evaluate_policy(model, evaluation_env(args.env, seed), n_eval_episodes=10, deterministic=True)
             returns.append(mean)
             finals.append(model.temperature.value(0.0).item())
             maxima.append(callback.max_alpha)

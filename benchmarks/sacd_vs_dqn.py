@@ -23,7 +23,8 @@ from pathlib import Path
 import rl_zoo3
 from stable_baselines3 import DQN
 
-from benchmarks.common import RunResult, plot_curves, read_csvs, report, run_once, summary_table, write_csv
+from benchmarks.run import run_once
+from benchmarks.tables import RunResult, plot_curves, read_csvs, result_line, summary_table, write_csv
 from sb3_maxent import SACD, SoftDQN
 from sb3_maxent.zoo.hyperparams import load_hyperparams
 
@@ -82,7 +83,7 @@ def main() -> None:
                 hyperparams["n_timesteps"] = args.steps or BUDGETS[env_id]
                 result = run_once(name, algo_class, env_id, hyperparams, seed, eval_freq=args.eval_freq)
                 results.append(result)
-                print(report(result), flush=True)
+                print(result_line(result), flush=True)
             write_csv(results, args.out / f"results_{'_'.join([*args.envs, *args.algos, *map(str, args.seeds)])}.csv")
     print(summary_table(results))
 

@@ -62,8 +62,9 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
-from benchmarks.common import RunResult, evaluation_seed, report, summary_table, write_csv
+from benchmarks.envs import evaluation_seed
 from benchmarks.run import cpu_model
+from benchmarks.tables import RunResult, result_line, summary_table, write_csv
 from sb3_maxent import DSPG, SACD, SQL, EREReplayBuffer, MaxEntSAC, PrioritizedEREReplayBuffer
 from sb3_maxent.envs import register_env_package
 
@@ -314,7 +315,7 @@ def learning(args: argparse.Namespace) -> None:
                     name, env_id, seed, args.steps, float(mean), float(std), args.steps / seconds, seconds
                 )
                 results.append(result)
-                print(report(result), flush=True)
+                print(result_line(result), flush=True)
     print()
     print(summary_table(results))
     if args.out:

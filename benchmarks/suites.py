@@ -47,6 +47,9 @@ PYBULLET_COMMON: dict[str, Any] = {
 
 RL_ZOO_HYPERPARAMS = Path(rl_zoo3.__file__).parent / "hyperparams"
 
+#: the runner's results folder (``--out``): ``<env>/<variant>/seed<k>_<steps>.csv``, read by the reports
+RESULTS_DIR = Path("docs/results/benchmark")
+
 #: The env of an Atari suite, as the zoo's Atari entries name it: SB3's ``AtariWrapper`` (no-op starts, 4-frame
 #: skip with max-pooling, a life lost ends a training episode, FIRE on reset, 84x84 grey frames, rewards clipped to
 #: their sign) and a stack of the last 4 frames. The ``NoFrameskip-v4`` games cap an episode at 108k frames (27k

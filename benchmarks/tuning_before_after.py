@@ -14,8 +14,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from benchmarks.common import RunResult, report, run_once, summary_table, write_csv
-from sb3_maxent.cli import _key_values
+from benchmarks.run import run_once
+from benchmarks.tables import RunResult, result_line, summary_table, write_csv
+from sb3_maxent.cli import key_values
 from sb3_maxent.envs import register_env_package
 from sb3_maxent.zoo.hyperparams import convert_hyperparams, load_hyperparams
 from sb3_maxent.zoo.registry import algo_class
@@ -33,7 +34,7 @@ def main() -> None:
     args = parser.parse_args()
     register_env_package(args.env)
 
-    before = convert_hyperparams({**load_hyperparams(args.algo, args.env), **_key_values(args.hyperparams)})
+    before = convert_hyperparams({**load_hyperparams(args.algo, args.env), **key_values(args.hyperparams)})
     after = load_hyperparams(args.algo, args.env, conf_file=args.tuned)
     results: list[RunResult] = []
     for seed in args.seeds:
@@ -41,7 +42,7 @@ def main() -> None:
             hyperparams = {**hyperparams, "n_timesteps": args.steps}
             result = run_once(f"{args.algo} {label}", algo_class(args.algo), args.env, hyperparams, seed)
             results.append(result)
-            print(report(result), flush=True)
+            print(result_line(result), flush=True)
             write_csv(results, args.out / f"results_{args.algo}_{args.env}.csv")
     print(summary_table(results))
 

@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.run import DEFAULT_OUT, Job, slug
-from benchmarks.suites import SUITES, Suite, variant_names
+from benchmarks.run import Job, slug
+from benchmarks.suites import RESULTS_DIR, SUITES, Suite, variant_names
 
 PAGE = Path("docs/results/zoo_benchmark.md")
 FIGURES = Path("docs/_static/benchmark")
@@ -140,7 +140,7 @@ def curve_figure(out: Path, suite: Suite, env_id: str, folder: Path) -> Path | N
     return path
 
 
-def page(out: Path = DEFAULT_OUT, page_path: Path = PAGE, figures: Path = FIGURES) -> str:
+def page(out: Path = RESULTS_DIR, page_path: Path = PAGE, figures: Path = FIGURES) -> str:
     suite = SUITES[SUITE]
     lines = [
         "# Zoo benchmark: the package's entries at their own budget",
@@ -203,7 +203,7 @@ def page(out: Path = DEFAULT_OUT, page_path: Path = PAGE, figures: Path = FIGURE
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the runner's results folder")
+    parser.add_argument("--out", type=Path, default=RESULTS_DIR, help="the runner's results folder")
     parser.add_argument("--page", type=Path, default=PAGE)
     parser.add_argument("--figures", type=Path, default=FIGURES)
     args = parser.parse_args(argv)

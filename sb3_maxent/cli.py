@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from sb3_maxent.common.checks import NonFiniteValueError
 from sb3_maxent.common.serialization import ModelLoadError
-from sb3_maxent.zoo.checks import NonFiniteValueError
 from sb3_maxent.zoo.hyperparams import (
     ConfigError,
     is_data,
@@ -63,6 +63,11 @@ def _key_values(pairs: list[str]) -> dict[str, Any]:
         # converted when the model is built
         values[key] = value if is_data(value) else text
     return values
+
+
+def key_values(pairs: list[str]) -> dict[str, Any]:
+    """``KEY:VALUE`` pairs read as ``--hyperparams`` reads them, for scripts beside the CLI (the benchmarks)."""
+    return _key_values(pairs)
 
 
 def train(args: argparse.Namespace) -> int:

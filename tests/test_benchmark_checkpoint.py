@@ -10,7 +10,7 @@ from sb3_contrib import QRDQN
 from stable_baselines3 import DQN, SAC
 from stable_baselines3.common.logger import configure
 
-from benchmarks import checkpoint, run
+from benchmarks import checkpoint, envs, run
 from sb3_maxent import DSPG, SACD, SQL, MaxEntSAC, PrioritizedEREReplayBuffer, SoftDQN
 
 th.set_num_threads(1)
@@ -87,7 +87,7 @@ def test_a_restored_run_trains_exactly_as_the_saved_one_would_have(tmp_path):
             policy_kwargs=dict(net_arch=[16, 16]),
             seed=3,
         )
-        return model, run.LearningCurve(run.evaluation_env("Pendulum-v1", 3), 10_000, 1)
+        return model, run.LearningCurve(envs.evaluation_env("Pendulum-v1", 3), 10_000, 1)
 
     model, curve = make()
     model.learn(250, callback=curve)
@@ -131,7 +131,7 @@ def test_every_algorithm_the_suites_run_comes_back_exactly(tmp_path, algo, env_i
         model = algo(
             "MlpPolicy", env_id, learning_starts=100, batch_size=32, policy_kwargs=dict(net_arch=[16]), seed=1, **kwargs
         )
-        return model, run.LearningCurve(run.evaluation_env(env_id, 1), 10_000, 1)
+        return model, run.LearningCurve(envs.evaluation_env(env_id, 1), 10_000, 1)
 
     model, curve = make()
     model.learn(200, callback=curve)

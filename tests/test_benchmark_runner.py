@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch as th
 
-from benchmarks import report, run
+from benchmarks import claims, report, run
 from benchmarks.suites import SUITES, Suite, Variant, variant_names
 from sb3_maxent import SACD
 
@@ -351,14 +351,14 @@ def test_each_part_is_aggregated_apart_so_a_part_under_way_narrows_no_other(tmp_
 
 def test_a_claimed_run_is_left_to_its_process(tmp_path):
     job = run.Job("discrete", "SACD", "CartPole-v1", 0, 100)
-    assert run.claim(job, tmp_path)
-    assert not run.claim(job, tmp_path)  # another process sees the claim
+    assert claims.claim(job.path(tmp_path), job.steps)
+    assert not claims.claim(job.path(tmp_path), job.steps)  # another process sees the claim
     outcome = run._run_job_in_worker((job, tmp_path, 50, 1))[1]
     assert outcome.startswith("skipped")
     marker = job.path(tmp_path).with_suffix(".claim")
-    old = marker.stat().st_mtime - run.CLAIM_TIMEOUT_S - 1
+    old = marker.stat().st_mtime - claims.CLAIM_TIMEOUT_S - 1
     os.utime(marker, (old, old))  # a claim left by a process that died
-    assert run.claim(job, tmp_path)
+    assert claims.claim(job.path(tmp_path), job.steps)
 
 
 def test_a_claim_whose_process_died_here_is_taken_over_at_once(tmp_path):
@@ -368,7 +368,7 @@ def test_a_claim_whose_process_died_here_is_taken_over_at_once(tmp_path):
     marker = job.path(tmp_path).with_suffix(".claim")
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()  # reaped: its pid no longer runs
-    space = run.process_space()
+    space = claims.process_space()
     assert space != "-"  # Linux, where the tests run
 
     def claimed_by(pid, where):
@@ -376,22 +376,22 @@ def test_a_claim_whose_process_died_here_is_taken_over_at_once(tmp_path):
         marker.write_text(f"{socket.gethostname()} {pid} 5000 100 {where}\n")
 
     claimed_by(os.getpid(), space)  # a live process here
-    assert not run.claim(job, tmp_path) and run.claim_status(job, tmp_path).startswith("running  ")
+    assert not claims.claim(job.path(tmp_path), job.steps) and run.claim_status(job, tmp_path).startswith("running  ")
     claimed_by(dead.pid, "0f0e-elsewhere/4026531836")  # a pid of another machine's (or container's): not ours to test
-    assert not run.claim(job, tmp_path) and run.claim_status(job, tmp_path).startswith("running  ")
+    assert not claims.claim(job.path(tmp_path), job.steps) and run.claim_status(job, tmp_path).startswith("running  ")
     marker.write_text(f"{socket.gethostname()} {dead.pid} 5000 100\n")  # an older runner's claim: no process space
-    assert not run.claim(job, tmp_path)
+    assert not claims.claim(job.path(tmp_path), job.steps)
     claimed_by(dead.pid, space)
     assert f"pid {dead.pid} here, has died: to be taken over" in run.claim_status(job, tmp_path)
-    assert run.claim(job, tmp_path)
-    start = run.process_start(os.getpid())
+    assert claims.claim(job.path(tmp_path), job.steps)
+    start = claims.process_start(os.getpid())
     assert start.isdigit() and marker.read_text().split()[1:] == [str(os.getpid()), "0", "100", space, start]
-    assert not run.left_by_dead_process(["host", "12", "0", "100", "-"])  # no process space known where it ran
+    assert not claims.left_by_dead_process(["host", "12", "0", "100", "-"])  # no process space known where it ran
     live = ["host", str(os.getpid()), "0", "100", space]
-    assert not run.left_by_dead_process([*live, start])  # this process: alive
-    assert not run.left_by_dead_process(live)  # a runner of the twenty-ninth session's: no start to compare
-    assert run.left_by_dead_process([*live, str(int(start) + 1)])  # the pid now runs another process: reused
-    assert not run.left_by_dead_process([*live, "-"])  # the start was unknown where it ran
+    assert not claims.left_by_dead_process([*live, start])  # this process: alive
+    assert not claims.left_by_dead_process(live)  # a runner of the twenty-ninth session's: no start to compare
+    assert claims.left_by_dead_process([*live, str(int(start) + 1)])  # the pid now runs another process: reused
+    assert not claims.left_by_dead_process([*live, "-"])  # the start was unknown where it ran
 
 
 @pytest.mark.parametrize("hard_links", [True, False])
@@ -402,24 +402,24 @@ def test_a_claim_made_while_a_stale_one_was_judged_is_not_removed(tmp_path, monk
     marker = job.path(tmp_path).with_suffix(".claim")
     marker.parent.mkdir(parents=True)
     marker.write_text(f"{socket.gethostname()} 12 5000 100 elsewhere/1\n")
-    old = time.time() - run.CLAIM_TIMEOUT_S - 1
+    old = time.time() - claims.CLAIM_TIMEOUT_S - 1
     os.utime(marker, (old, old))  # stale: unrefreshed for longer than the timeout
-    is_stale, calls = run._is_stale, []
+    is_stale, calls = claims._is_stale, []
 
     def judged_then_taken_over(path):
         stale = is_stale(path)
         if not calls:  # the other runner takes the claim over between this runner's judgement and its own takeover
-            run.write_claim(marker, 0, 100)  # a live process here (this one), refreshed now
+            claims.write_claim(marker, 0, 100)  # a live process here (this one), refreshed now
         calls.append(stale)
         return stale
 
     def no_link(src, dst):
         raise OSError(1, "Operation not permitted")  # as on a filesystem without hard links
 
-    monkeypatch.setattr(run, "_is_stale", judged_then_taken_over)
+    monkeypatch.setattr(claims, "_is_stale", judged_then_taken_over)
     if not hard_links:
-        monkeypatch.setattr(run.os, "link", no_link)
-    assert not run.claim(job, tmp_path)
+        monkeypatch.setattr(claims.os, "link", no_link)
+    assert not claims.claim(job.path(tmp_path), job.steps)
     assert calls == [True, False]  # judged stale, then judged again after the rename: fresh
     assert marker.read_text().split()[1] == str(os.getpid())  # the fresh claim is where it was
     assert sorted(p.name for p in marker.parent.iterdir()) == [marker.name]  # nothing of the takeover is left
@@ -431,14 +431,14 @@ def test_a_run_in_progress_refreshes_its_claim_with_its_step(tmp_path, monkeypat
     job = run.Job("discrete", "SACD", "CartPole-v1", 0, 300)
     marker = job.path(tmp_path).with_suffix(".claim")
     seen = []
-    write_claim = run.write_claim
+    write_claim = claims.write_claim
 
     def spy(path, step=0, steps=0):
         write_claim(path, step, steps)
         seen.append((step, steps, run.claim_status(job, tmp_path)))
 
-    monkeypatch.setattr(run, "HEARTBEAT_S", 0.0)
-    monkeypatch.setattr(run, "write_claim", spy)
+    monkeypatch.setattr(claims, "HEARTBEAT_S", 0.0)
+    monkeypatch.setattr(claims, "write_claim", spy)
     assert run._run_job_in_worker((job, tmp_path, 150, 1))[1] == str(job.path(tmp_path))
     steps = [step for step, _, _ in seen]
     assert steps[0] == 0 and steps[-1] == 300 and steps == sorted(steps) and len(set(steps)) > 100
@@ -448,15 +448,15 @@ def test_a_run_in_progress_refreshes_its_claim_with_its_step(tmp_path, monkeypat
     assert run.claim_status(job, tmp_path).startswith("done     ")
     other = run.Job("discrete", "SACD", "CartPole-v1", 1, 300)
     assert run.claim_status(other, tmp_path).startswith("todo     ")
-    assert run.claim(other, tmp_path)
-    stale = time.time() - run.CLAIM_TIMEOUT_S - 60
+    assert claims.claim(other.path(tmp_path), other.steps)
+    stale = time.time() - claims.CLAIM_TIMEOUT_S - 60
     os.utime(other.path(tmp_path).with_suffix(".claim"), (stale, stale))
     assert "to be taken over" in run.claim_status(other, tmp_path)
     assert not list(tmp_path.rglob("*.tmp"))
 
 
 def test_a_stop_file_starts_no_new_run(tmp_path, capsys):
-    (tmp_path / run.STOP_FILE).touch()
+    (tmp_path / claims.STOP_FILE).touch()
     argv = ["--suite", "discrete", "--envs", "CartPole-v1", "--variants", "SACD", "--seeds", "0", "--steps", "100"]
     assert run.main([*argv, "--out", str(tmp_path)]) == 0
     assert "not started" in capsys.readouterr().out

@@ -1,19 +1,13 @@
-"""Helpers shared by the benchmark scripts: one training run, and the results table."""
+"""The studies' results: one row per run (:class:`RunResult`, made by :func:`benchmarks.run.run_once`), their
+``results_*.csv`` files, the markdown table and the learning-curve plots."""
 
 from __future__ import annotations
 
 import csv
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
-import torch as th
-from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.monitor import Monitor
 
 
 @dataclass
@@ -31,81 +25,7 @@ class RunResult:
     eval_returns: str = ""
 
 
-def evaluation_seed(seed: int) -> int:
-    """The seed of the evaluation env of the run ``seed``: ``10_000 + seed``, apart from every training seed.
-    Every benchmark seeds its evaluation env with it."""
-    return 10_000 + seed
-
-
-class CurveEvaluator(BaseCallback):
-    """Deterministic evaluation every ``eval_freq`` steps on its own env (seeded :func:`evaluation_seed`), for a
-    learning curve; its CPU and wall time are kept apart so that a run's env-steps/s leaves them out."""
-
-    def __init__(self, env_id: str, seed: int, eval_freq: int, n_episodes: int):
-        super().__init__()
-        self.eval_env = Monitor(gym.make(env_id))
-        self.eval_env.reset(seed=evaluation_seed(seed))
-        self.eval_freq, self.n_episodes = eval_freq, n_episodes
-        self.steps: list[int] = []
-        self.returns: list[float] = []
-        self.cpu_seconds = self.wall_seconds = 0.0
-
-    def evaluate(self) -> None:
-        cpu, wall = time.process_time(), time.perf_counter()
-        mean, _ = evaluate_policy(self.model, self.eval_env, n_eval_episodes=self.n_episodes, deterministic=True)
-        self.steps.append(self.num_timesteps)
-        self.returns.append(float(mean))
-        self.cpu_seconds += time.process_time() - cpu
-        self.wall_seconds += time.perf_counter() - wall
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps % self.eval_freq == 0:
-            self.evaluate()
-        return True
-
-
-def run_once(
-    name: str,
-    algo_class: type[BaseAlgorithm],
-    env_id: str,
-    hyperparams: dict,
-    seed: int,
-    n_eval_episodes: int = 10,
-    eval_freq: int = 0,
-    curve_episodes: int = 5,
-) -> RunResult:
-    """Train from scratch for ``hyperparams["n_timesteps"]`` steps, then evaluate deterministically.
-
-    With ``eval_freq > 0`` the run also records a learning curve (``curve_episodes`` deterministic episodes
-    every ``eval_freq`` steps); env-steps/s then leaves the curve's evaluations out.
-    """
-    th.set_num_threads(1)
-    hyperparams = dict(hyperparams)
-    n_timesteps = int(hyperparams.pop("n_timesteps"))
-    policy = hyperparams.pop("policy", "MlpPolicy")
-    model = algo_class(policy, env_id, seed=seed, verbose=0, **hyperparams)
-    curve = CurveEvaluator(env_id, seed, eval_freq, curve_episodes) if eval_freq > 0 else None
-    start = time.perf_counter()
-    model.learn(n_timesteps, callback=curve)
-    train_seconds = time.perf_counter() - start - (curve.wall_seconds if curve else 0.0)
-    eval_env = Monitor(gym.make(env_id))
-    eval_env.reset(seed=evaluation_seed(seed))
-    mean, std = evaluate_policy(model, eval_env, n_eval_episodes=n_eval_episodes, deterministic=True)
-    return RunResult(
-        name,
-        env_id,
-        seed,
-        n_timesteps,
-        float(mean),
-        float(std),
-        n_timesteps / train_seconds,
-        train_seconds,
-        " ".join(map(str, curve.steps)) if curve else "",
-        " ".join(f"{r:.2f}" for r in curve.returns) if curve else "",
-    )
-
-
-def report(result: RunResult) -> str:
+def result_line(result: RunResult) -> str:
     """One line per finished run, printed as the benchmarks go."""
     return (
         f"{result.env_id} {result.algo} seed={result.seed}: {result.mean_return:.1f} ± {result.std_return:.1f} "
