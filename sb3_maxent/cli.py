@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from sb3_maxent.common.checks import NonFiniteValueError
 from sb3_maxent.common.serialization import ModelLoadError
+from sb3_maxent.zoo.checks import NonFiniteValueError
 from sb3_maxent.zoo.hyperparams import (
     ConfigError,
     is_data,
