@@ -46,6 +46,36 @@ def test_sum_tree_matches_cumsum():
     assert 10 not in tree.find(masses)  # zero-priority leaves are never found
 
 
+@pytest.mark.parametrize("capacity, batch", [(5000, 256), (5000, 3), (2, 1), (1, 1), (300_000, 256)])
+def test_sum_tree_nodes_are_their_childrens_sums_after_batched_sets(capacity, batch):
+    """``set`` recomputes the touched parents on deep levels and whole levels near the root; every node must be
+    its children's sum, bit for bit a tree rebuilt from the leaves level by level, and ``find`` must agree with a
+    scalar descent."""
+    rng = np.random.default_rng(1)
+    tree = SumTree(capacity)
+    for _ in range(30):
+        leaves = rng.integers(0, capacity, size=batch)
+        tree.set(leaves, rng.uniform(0, 1, size=batch) ** 0.6)
+    rebuilt = np.zeros_like(tree.nodes)
+    rebuilt[tree.first_leaf :] = tree.nodes[tree.first_leaf :]
+    for node in range(tree.first_leaf - 1, 0, -1):
+        rebuilt[node] = rebuilt[2 * node] + rebuilt[2 * node + 1]
+    assert np.array_equal(tree.nodes, rebuilt)
+
+    def descend(mass: float) -> int:
+        node = 1
+        while node < tree.first_leaf:
+            if mass >= tree.nodes[2 * node]:
+                mass, node = mass - tree.nodes[2 * node], 2 * node + 1
+            else:
+                node = 2 * node
+        return node - tree.first_leaf
+
+    masses = rng.uniform(0, tree.total, size=64)
+    assert tree.find(masses).tolist() == [descend(m) for m in masses]
+    assert tree.find(np.array([])).shape == (0,)
+
+
 # --- ERE ---------------------------------------------------------------------------------------------------
 def test_ere_window_formula_and_sampling():
     buffer = EREReplayBuffer(10_000, OBS, ACT, device="cpu", eta0=0.994, c_min=500, period=1000)

@@ -244,13 +244,26 @@ class SumTree:
         return self.nodes[self.first_leaf + leaves]
 
     def set(self, leaves: np.ndarray, values: np.ndarray) -> None:
-        """Set leaf values and recompute their ancestors, one tree level per numpy call."""
+        """Set leaf values and recompute their ancestors: each node the sum of its two children, as always.
+
+        Deep levels recompute the touched parents only, one level per numpy call (a parent listed twice is
+        recomputed from the same children); the levels near the root, with at most four nodes per leaf set, are
+        recomputed whole as contiguous slices, which costs less than gathering there."""
         nodes = self.first_leaf + np.asarray(leaves, dtype=np.int64).reshape(-1)
         self.nodes[nodes] = values
-        # all nodes sit on one level; a parent listed twice is recomputed from the same children
-        while len(nodes) and nodes[0] > 1:
-            nodes = nodes // 2
-            self.nodes[nodes] = self.nodes[2 * nodes] + self.nodes[2 * nodes + 1]
+        if not len(nodes):
+            return
+        level = self.first_leaf  # the first node of the level that ``nodes`` are on
+        while level > 4 * len(nodes):
+            nodes >>= 1
+            left = nodes << 1
+            self.nodes[nodes] = self.nodes[left] + self.nodes[left + 1]
+            level >>= 1
+        while level > 1:
+            level >>= 1
+            self.nodes[level : 2 * level] = (
+                self.nodes[2 * level : 4 * level : 2] + self.nodes[2 * level + 1 : 4 * level : 2]
+            )
 
     def prefix(self, leaf: int) -> float:
         """Sum of the leaves before ``leaf``."""
@@ -262,14 +275,15 @@ class SumTree:
         return total
 
     def find(self, mass: np.ndarray) -> np.ndarray:
-        """Leaf indices i with prefix(i) <= mass < prefix(i + 1), for a batch of masses."""
+        """Leaf indices i with prefix(i) <= mass < prefix(i + 1), for a batch of masses (one level per step)."""
         nodes = np.ones(len(mass), dtype=np.int64)
         mass = np.array(mass, dtype=np.float64)
-        while nodes[0] < self.first_leaf:
-            left = 2 * nodes
-            go_right = mass >= self.nodes[left]
-            mass = np.where(go_right, mass - self.nodes[left], mass)
-            nodes = np.where(go_right, left + 1, left)
+        for _ in range(self.first_leaf.bit_length() - 1):
+            nodes <<= 1  # the left child
+            left = self.nodes[nodes]
+            go_right = mass >= left
+            np.subtract(mass, left, out=mass, where=go_right)
+            nodes += go_right
         return nodes - self.first_leaf
 
 
