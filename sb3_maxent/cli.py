@@ -230,38 +230,14 @@ def tune(args: argparse.Namespace) -> int:
         raise UsageError("--trial-id is for train without -optimize (it trains one trial's parameters)")
     args.env = _check_env(args.env, args.gym_packages)
     _reachable_storage(args)
-    options = {
-        "algo": args.algo,
-        "env": args.env,
-        "log_folder": args.log_folder,
-        "conf_file": args.conf_file,
-        "hyperparams": _key_values(args.hyperparams),
-        "n_timesteps": args.n_timesteps,
-        "eval_episodes": args.eval_episodes,
-        "seed": args.seed,
-        "verbose": args.verbose,
-        "check_finite": args.check_finite,
-        "trusted": args.trusted,
-        "num_threads": max(args.num_threads, 1),
-        "progress": args.progress,
-        "storage": args.storage,
-        "study_name": args.study_name,
-        "n_trials": args.n_trials,
-        "max_total_trials": args.max_total_trials,
-        "n_jobs": args.n_jobs,
-        "sampler": args.sampler,
-        "pruner": args.pruner,
-        "n_startup_trials": args.n_startup_trials,
-        "n_evaluations": args.n_evaluations,
-        "heartbeat_interval": args.heartbeat_interval,
-        "grace_period": args.grace_period,
-        "vec_env": args.vec_env,
-        "fixed_params": _key_values(args.fix_params),
-        "optimization_log_path": args.optimization_log_path,
-        "env_kwargs": _key_values(args.env_kwargs),
-        "eval_env_kwargs": _key_values(args.eval_env_kwargs),
-        "n_eval_envs": args.n_eval_envs,
-    }
+    options = tuning.TuneOptions.from_args(
+        args,
+        hyperparams=_key_values(args.hyperparams),
+        fixed_params=_key_values(args.fix_params),
+        env_kwargs=_key_values(args.env_kwargs),
+        eval_env_kwargs=_key_values(args.eval_env_kwargs),
+        num_threads=max(args.num_threads, 1),  # -1 (torch's default) is one thread per worker
+    )
     # bad keys and values raise ConfigError when the study's entry is read: one line, exit 2
     tuning.tune(options)
     return 0

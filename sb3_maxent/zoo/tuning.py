@@ -31,6 +31,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import multiprocessing
 import time
@@ -52,6 +53,51 @@ from sb3_maxent.zoo.storage import (  # noqa: F401 (part of this module's interf
 )
 
 LIVE_STATES = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING)
+
+
+@dataclasses.dataclass(frozen=True)
+class TuneOptions:
+    """The options of ``sb3-maxent tune`` (and ``train -optimize``), named as the command's flags but
+    ``fixed_params`` (``--fix-params``); their defaults are the command's (``sb3_maxent.cli``), stated there only.
+    Each worker process receives them, and the experiment manager has them as its ``args``."""
+
+    algo: str
+    env: str
+    log_folder: str
+    conf_file: str | None
+    hyperparams: dict[str, Any]
+    n_timesteps: int
+    eval_episodes: int
+    seed: int | None
+    verbose: int
+    check_finite: bool
+    trusted: bool
+    num_threads: int
+    progress: bool
+    storage: str | None
+    study_name: str | None
+    n_trials: int
+    max_total_trials: int | None
+    n_jobs: int
+    sampler: str
+    pruner: str
+    n_startup_trials: int
+    n_evaluations: int
+    heartbeat_interval: int
+    grace_period: int
+    vec_env: str
+    fixed_params: dict[str, Any]
+    optimization_log_path: str | None
+    env_kwargs: dict[str, Any]
+    eval_env_kwargs: dict[str, Any]
+    n_eval_envs: int
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace, **parsed: Any) -> TuneOptions:
+        """The options of the parsed command line ``args``, each the flag's value unless ``parsed`` gives it (the
+        ``KEY:VALUE`` lists read as mappings)."""
+        values = {**vars(args), **parsed}
+        return cls(**{field.name: values[field.name] for field in dataclasses.fields(cls)})
 
 
 def counted_trials(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
@@ -84,7 +130,7 @@ def _retrying(make: Any, attempts: int = 10) -> Any:
     raise AssertionError("unreachable")
 
 
-def make_storage(url: str, heartbeat_interval: int = 60, grace_period: int = 120) -> RDBStorage:
+def make_storage(url: str, heartbeat_interval: int, grace_period: int) -> RDBStorage:
     """An RDB storage with heartbeats and one retry of trials whose worker died."""
     return _retrying(lambda: _make_storage(url, heartbeat_interval, grace_period))
 
@@ -109,39 +155,38 @@ def _make_storage(url: str, heartbeat_interval: int, grace_period: int) -> RDBSt
 STALE_REASON = "its worker stopped sending heartbeats (killed or lost)"
 
 
-def _options_manager(options: dict[str, Any], url: str, worker: int) -> Any:
+def _options_manager(options: TuneOptions, url: str, worker: int) -> Any:
     from sb3_maxent.zoo.exp_manager import MaxEntExperimentManager
 
-    saved_args = argparse.Namespace(**{**options, "storage": redact(url)})
     manager = MaxEntExperimentManager(
-        saved_args,
-        options["algo"],
-        options["env"],
-        options["log_folder"],
-        config=options.get("conf_file"),
-        check_finite=options.get("check_finite", True),
-        trusted=options.get("trusted", False),
-        n_timesteps=options.get("n_timesteps", -1),
+        dataclasses.replace(options, storage=redact(url)),
+        options.algo,
+        options.env,
+        options.log_folder,
+        config=options.conf_file,
+        check_finite=options.check_finite,
+        trusted=options.trusted,
+        n_timesteps=options.n_timesteps,
         eval_freq=-1,
-        n_eval_episodes=options.get("eval_episodes", 5),
-        n_eval_envs=options.get("n_eval_envs", 1),
-        env_kwargs=options.get("env_kwargs") or None,
-        eval_env_kwargs=options.get("eval_env_kwargs") or None,
-        optimization_log_path=options.get("optimization_log_path"),
-        hyperparams=options.get("hyperparams") or {},
+        n_eval_episodes=options.eval_episodes,
+        n_eval_envs=options.n_eval_envs,
+        env_kwargs=options.env_kwargs or None,
+        eval_env_kwargs=options.eval_env_kwargs or None,
+        optimization_log_path=options.optimization_log_path,
+        hyperparams=options.hyperparams,
         optimize_hyperparameters=True,
         storage=url,
-        study_name=options["study_name"],
-        n_trials=options.get("n_trials", 10),
-        sampler=options.get("sampler", "tpe"),
-        pruner=options.get("pruner", "median"),
-        n_startup_trials=options.get("n_startup_trials", 5),
-        n_evaluations=options.get("n_evaluations", 2),
+        study_name=options.study_name,
+        n_trials=options.n_trials,
+        sampler=options.sampler,
+        pruner=options.pruner,
+        n_startup_trials=options.n_startup_trials,
+        n_evaluations=options.n_evaluations,
         # the sampler's seed: workers must not draw the same parameters, so each local worker gets its own
         # seed, and without --seed every process draws from fresh entropy (many machines, same command)
-        seed=None if options.get("seed") is None else options["seed"] + worker,
-        verbose=options.get("verbose", 0),
-        vec_env_type=options.get("vec_env", "dummy"),
+        seed=None if options.seed is None else options.seed + worker,
+        verbose=options.verbose,
+        vec_env_type=options.vec_env,
         device="cpu",
     )
     manager.setup_experiment()
@@ -150,10 +195,10 @@ def _options_manager(options: dict[str, Any], url: str, worker: int) -> Any:
     return manager
 
 
-def _sampler(manager: Any, options: dict[str, Any]) -> optuna.samplers.BaseSampler:
+def _sampler(manager: Any, options: TuneOptions) -> optuna.samplers.BaseSampler:
     """rl_zoo3's sampler, with ``--fix-params`` held fixed (optuna's ``PartialFixedSampler``)."""
     sampler = manager._create_sampler(manager.sampler)
-    fixed = options.get("fixed_params") or {}
+    fixed = options.fixed_params
     if fixed:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
@@ -161,14 +206,14 @@ def _sampler(manager: Any, options: dict[str, Any]) -> optuna.samplers.BaseSampl
     return sampler
 
 
-def create_study(options: dict[str, Any], url: str, manager: Any) -> optuna.Study:
+def create_study(options: TuneOptions, url: str, manager: Any) -> optuna.Study:
     """Create (or load, when it exists) the study, recording the tuned config entry (``manager``'s) and the
     command."""
-    storage = make_storage(url, options.get("heartbeat_interval", 60), options.get("grace_period", 120))
+    storage = make_storage(url, options.heartbeat_interval, options.grace_period)
     study = _retrying(
         lambda: optuna.create_study(
             storage=storage,
-            study_name=options["study_name"],
+            study_name=options.study_name,
             sampler=_sampler(manager, options),
             pruner=manager._create_pruner(manager.pruner),
             direction="maximize",
@@ -178,30 +223,30 @@ def create_study(options: dict[str, Any], url: str, manager: Any) -> optuna.Stud
     if "base_hyperparams" not in study.user_attrs:
         base = {**manager.saved_hyperparams, "n_timesteps": int(manager.n_timesteps)}
         study.set_user_attr("base_hyperparams", json.dumps(base))
-        study.set_user_attr("algo", options["algo"])
-        study.set_user_attr("env_id", options["env"])
+        study.set_user_attr("algo", options.algo)
+        study.set_user_attr("env_id", options.env)
         study.set_user_attr("storage", redact(url))
     return study
 
 
-def run_worker(options: dict[str, Any], worker: int = 0, manager: Any = None) -> int:
+def run_worker(options: TuneOptions, worker: int = 0, manager: Any = None) -> int:
     """One worker: ``n_trials`` trials (fewer if the study's budget is reached). Returns trials run.
 
     :param manager: the worker's experiment manager, when the caller has already built it
     """
     import torch as th
 
-    th.set_num_threads(max(1, int(options.get("num_threads", 1))))
-    url = storage_url(options.get("storage"), options["log_folder"], options["algo"])
+    th.set_num_threads(options.num_threads)
+    url = storage_url(options.storage, options.log_folder, options.algo)
     manager = manager or _options_manager(options, url, worker)
-    storage = make_storage(url, options.get("heartbeat_interval", 60), options.get("grace_period", 120))
+    storage = make_storage(url, options.heartbeat_interval, options.grace_period)
     study = optuna.load_study(
-        study_name=options["study_name"],
+        study_name=options.study_name,
         storage=storage,
         sampler=_sampler(manager, options),
         pruner=manager._create_pruner(manager.pruner),
     )
-    max_total = options.get("max_total_trials")
+    max_total = options.max_total_trials
 
     def objective(trial: optuna.Trial) -> float:
         retried = study._storage.get_trial(trial._trial_id).system_attrs.get("failed_trial")
@@ -234,18 +279,18 @@ def run_worker(options: dict[str, Any], worker: int = 0, manager: Any = None) ->
     return ran
 
 
-def _progress(options: dict[str, Any], total: int, worker: int) -> Any:
-    if not options.get("progress"):
+def _progress(options: TuneOptions, total: int, worker: int) -> Any:
+    if not options.progress:
         return None
     from tqdm import tqdm
 
     return tqdm(total=total, desc=f"worker {worker} trials", position=worker)
 
 
-def tune(options: dict[str, Any]) -> optuna.Study:
+def tune(options: TuneOptions) -> optuna.Study:
     """Create or resume the study, run ``n_jobs`` worker processes on it, print and write the report."""
-    url = storage_url(options.get("storage"), options["log_folder"], options["algo"])
-    options = {**options, "study_name": options.get("study_name") or f"{options['algo']}-{options['env']}"}
+    url = storage_url(options.storage, options.log_folder, options.algo)
+    options = dataclasses.replace(options, study_name=options.study_name or f"{options.algo}-{options.env}")
     check_reachable(url)
     from sb3_maxent.zoo.hyperparams import ConfigError
 
@@ -254,22 +299,21 @@ def tune(options: dict[str, Any]) -> optuna.Study:
     except (TypeError, ValueError) as error:  # the env or the entry refused by what it reaches (env kwargs...)
         if isinstance(error, ConfigError):
             raise
-        raise ConfigError(f"bad hyperparameter or env kwargs for {options['algo']}: {error}") from None
+        raise ConfigError(f"bad hyperparameter or env kwargs for {options.algo}: {error}") from None
     check_budget(manager)
-    print(f"Study {options['study_name']!r} on {redact(url)}")
+    print(f"Study {options.study_name!r} on {redact(url)}")
     study = create_study(options, url, manager)
-    n_jobs = int(options.get("n_jobs", 1))
-    if n_jobs <= 1:
+    if options.n_jobs <= 1:
         run_worker(options, 0, manager)
     else:
         context = multiprocessing.get_context("spawn")
-        workers = [context.Process(target=run_worker, args=(options, i)) for i in range(n_jobs)]
+        workers = [context.Process(target=run_worker, args=(options, i)) for i in range(options.n_jobs)]
         for process in workers:
             process.start()
         for process in workers:
             process.join()
-    study = optuna.load_study(study_name=options["study_name"], storage=url)
-    report = Path(options["log_folder"], options["algo"], f"report_{options['env']}_{int(time.time())}.csv")
+    study = optuna.load_study(study_name=options.study_name, storage=url)
+    report = Path(options.log_folder, options.algo, f"report_{options.env}_{int(time.time())}.csv")
     report.parent.mkdir(parents=True, exist_ok=True)
     study.trials_dataframe().to_csv(report)
     print(summary(study))
