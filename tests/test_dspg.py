@@ -5,11 +5,10 @@ import math
 import numpy as np
 import pytest
 import torch as th
+from helpers import small
 
 from sb3_maxent import DSPG
 from sb3_maxent.common.losses import leave_one_out_baseline, soft_policy_gradient_loss
-
-SMALL = dict(buffer_size=500, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 
 
 def test_soft_policy_gradient_loss_by_hand():
@@ -83,12 +82,12 @@ def test_dspg_clips_the_summed_objective_like_the_authors():
     """The authors clip the gradient of the objective summed over M*B samples: M*B times the mean's norm."""
     grad_norms = {}
     for clip_objective in ("sum", "mean"):
-        model = DSPG("MlpPolicy", "Pendulum-v1", seed=0, n_action_samples=4, clip_objective=clip_objective, **SMALL)
-        model.learn(SMALL["learning_starts"] + 1)
+        model = DSPG("MlpPolicy", "Pendulum-v1", seed=0, n_action_samples=4, clip_objective=clip_objective, **small())
+        model.learn(model.learning_starts + 1)
         grad_norms[clip_objective] = model.logger.name_to_value["train/grad_norm"]
     # one gradient step from the same seed and data: the norms before clipping differ by M * B = 4 * 16
     assert grad_norms["sum"] == pytest.approx(64 * grad_norms["mean"], rel=1e-3)
-    assert DSPG("MlpPolicy", "Pendulum-v1", **SMALL).clip_objective == "sum"
+    assert DSPG("MlpPolicy", "Pendulum-v1", **small()).clip_objective == "sum"
 
 
 def test_soft_policy_gradient_is_the_gradient_of_the_objective():
@@ -117,7 +116,7 @@ def test_soft_policy_gradient_loss_checks_shapes():
 
 
 def test_dspg_trains_target_policy_and_clips():
-    model = DSPG("MlpPolicy", "Pendulum-v1", seed=0, max_grad_norm=1e-3, n_action_samples=4, **SMALL)
+    model = DSPG("MlpPolicy", "Pendulum-v1", seed=0, max_grad_norm=1e-3, n_action_samples=4, **small())
     initial = {key: value.clone() for key, value in model.actor_target.state_dict().items()}
     assert all(th.equal(value, model.actor.state_dict()[key]) for key, value in initial.items())
     model.learn(200)
@@ -137,7 +136,7 @@ def test_dspg_trains_target_policy_and_clips():
 
 
 def test_dspg_save_load_keeps_the_target_policy(tmp_path):
-    model = DSPG("MlpPolicy", "Pendulum-v1", seed=1, n_action_samples=2, **SMALL)
+    model = DSPG("MlpPolicy", "Pendulum-v1", seed=1, n_action_samples=2, **small())
     model.learn(120)
     model.save(tmp_path / "dspg.zip")
     loaded = DSPG.load(tmp_path / "dspg.zip")
@@ -149,7 +148,7 @@ def test_dspg_save_load_keeps_the_target_policy(tmp_path):
 
 
 def test_dspg_stores_n_action_samples_under_its_own_name_and_reads_older_files(tmp_path):
-    model = DSPG("MlpPolicy", "Pendulum-v1", seed=1, n_action_samples=3, **SMALL)
+    model = DSPG("MlpPolicy", "Pendulum-v1", seed=1, n_action_samples=3, **small())
     assert model.n_action_samples == 3 and model.n_entropy_samples == 1  # MaxEntSAC's own knob is not used
     model.save(tmp_path / "new.zip")
     assert DSPG.load(tmp_path / "new.zip").n_action_samples == 3
@@ -192,7 +191,7 @@ def test_dspg_vectorized_envs_seeding_and_progress_bar():
 
     def run(seed):
         env = make_vec_env("Pendulum-v1", n_envs=2, seed=seed)
-        model = DSPG("MlpPolicy", env, seed=seed, n_action_samples=2, **SMALL)
+        model = DSPG("MlpPolicy", env, seed=seed, n_action_samples=2, **small())
         model.learn(100, progress_bar=True)
         return model, env
 

@@ -5,11 +5,10 @@ import math
 import numpy as np
 import pytest
 import torch as th
+from helpers import small
 
 from sb3_maxent import MaxEntSAC
 from sb3_maxent.maxent_sac.exploration import oac_shifted_mean, q_upper_bound
-
-SMALL = dict(buffer_size=500, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 
 
 def test_upper_bound_by_hand():
@@ -32,7 +31,7 @@ def test_shifted_mean_by_hand_and_its_kl_is_delta():
 
 
 def test_oac_collects_with_the_shifted_policy_and_leaves_predict_alone():
-    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", exploration="oac", seed=0, **SMALL)
+    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", exploration="oac", seed=0, **small())
     calls = []
     original = model._oac_actions
 
@@ -59,7 +58,7 @@ def test_oac_collects_with_the_shifted_policy_and_leaves_predict_alone():
 
 
 def test_oac_moves_actions_up_the_bound():
-    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", exploration="oac", oac_beta_ub=0.0, oac_delta=2.0, seed=0, **SMALL)
+    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", exploration="oac", oac_beta_ub=0.0, oac_delta=2.0, seed=0, **small())
     observations = th.as_tensor(np.stack([model.observation_space.sample() for _ in range(256)]))
     with th.no_grad():
         mean, _, _ = model.actor.get_action_dist_params(observations)

@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
+from helpers import ALGORITHMS, tiny
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from sb3_maxent import DSPG, SACD, SQL, MaxEntSAC, SoftDQN
+from sb3_maxent import SACD, MaxEntSAC, SoftDQN
 from sb3_maxent.cli import main
 from sb3_maxent.common.serialization import (
     ModelLoadError,
@@ -25,10 +26,6 @@ from sb3_maxent.common.serialization import (
 )
 from sb3_maxent.zoo.checks import NonFiniteValueError, VecCheckFinite
 from sb3_maxent.zoo.hyperparams import ConfigError, load_hyperparams
-
-MODELS = [(SACD, "CartPole-v1"), (MaxEntSAC, "Pendulum-v1"), (SoftDQN, "CartPole-v1"), (DSPG, "Pendulum-v1")]
-MODELS.append((SQL, "Pendulum-v1"))
-SMALL = dict(buffer_size=200, learning_starts=20, batch_size=8, policy_kwargs=dict(net_arch=[8]))
 
 
 class Payload:
@@ -42,7 +39,7 @@ class Payload:
 
 
 def _trained(model_class, env_id, seed=0):
-    model = model_class("MlpPolicy", env_id, seed=seed, **SMALL)
+    model = model_class("MlpPolicy", env_id, seed=seed, **tiny())
     model.learn(60)
     return model
 
@@ -118,7 +115,7 @@ PAYLOAD_PATHS = {
 }
 
 
-@pytest.mark.parametrize("model_class, env_id", MODELS)
+@pytest.mark.parametrize("model_class, env_id", ALGORITHMS)
 @pytest.mark.parametrize("path_name", list(PAYLOAD_PATHS))
 def test_payload_in_each_pickled_part_is_refused(path_name, model_class, env_id, tmp_path):
     model = _trained(model_class, env_id)
@@ -151,7 +148,8 @@ def test_payload_paths_counted(capsys):
     covered = {name.split(" (")[0] for name in PAYLOAD_PATHS}
     assert covered == {"model data", "policy parameter file", "replay buffer", "VecNormalize"}
     with capsys.disabled():
-        print(f"\nsafe-load payload paths: {len(PAYLOAD_PATHS)} loaders x {len(MODELS)} algorithms + 3 config payloads")
+        paths = f"{len(PAYLOAD_PATHS)} loaders x {len(ALGORITHMS)} algorithms + 3 config payloads"
+        print(f"\nsafe-load payload paths: {paths}")
 
 
 def test_legitimate_files_load_and_trusted_opt_in(tmp_path):
@@ -163,7 +161,7 @@ def test_legitimate_files_load_and_trusted_opt_in(tmp_path):
         assert np.array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
     # a function made by code (here a lambda learning rate) is not loaded: as SB3's custom_objects would, the model
     # gets a constant, the last rate its optimizer used, and a warning that says so
-    lam = MaxEntSAC("MlpPolicy", "Pendulum-v1", learning_rate=lambda _: 3e-4, **SMALL)
+    lam = MaxEntSAC("MlpPolicy", "Pendulum-v1", learning_rate=lambda _: 3e-4, **tiny())
     lam.save(tmp_path / "lambda.zip")
     with pytest.warns(UserWarning, match=r"learning_rate is a function.*constant 0.0003"):
         rebuilt = MaxEntSAC.load(tmp_path / "lambda.zip")
@@ -432,7 +430,7 @@ def _rewrite_data(source, target, change):
 def test_a_data_entry_that_shadows_a_method_asks_for_too_much_memory_or_names_the_wrong_class_is_refused(
     tmp_path, change, part
 ):
-    SACD("MlpPolicy", "CartPole-v1", **SMALL).save(tmp_path / "m.zip")
+    SACD("MlpPolicy", "CartPole-v1", **tiny()).save(tmp_path / "m.zip")
     _rewrite_data(tmp_path / "m.zip", tmp_path / "bad.zip", change)
     with pytest.raises(ModelLoadError) as caught:
         SACD.load(tmp_path / "bad.zip")
@@ -440,7 +438,7 @@ def test_a_data_entry_that_shadows_a_method_asks_for_too_much_memory_or_names_th
 
 
 def test_json_nested_too_deep_is_one_error(tmp_path):
-    SACD("MlpPolicy", "CartPole-v1", **SMALL).save(tmp_path / "m.zip")
+    SACD("MlpPolicy", "CartPole-v1", **tiny()).save(tmp_path / "m.zip")
     deep = "[" * 200_000 + "]" * 200_000
     with zipfile.ZipFile(tmp_path / "m.zip") as archive, zipfile.ZipFile(tmp_path / "deep.zip", "w") as out:
         for info in archive.infolist():
@@ -454,7 +452,7 @@ def test_json_nested_too_deep_is_one_error(tmp_path):
 
 def test_networks_larger_than_the_files_parameters_are_refused_before_they_are_built(tmp_path):
     """net_arch [40000, 40000] would allocate 6.4 GB before set_parameters found that the file's tensors are small."""
-    SACD("MlpPolicy", "CartPole-v1", **SMALL).save(tmp_path / "m.zip")
+    SACD("MlpPolicy", "CartPole-v1", **tiny()).save(tmp_path / "m.zip")
 
     def huge(data):
         kwargs = dict(data["policy_kwargs"])
@@ -493,7 +491,7 @@ def test_shared_references_cannot_make_a_structure_too_large_to_walk(fill_late):
 )
 def test_saved_counts_that_size_what_the_model_builds_are_bounded(tmp_path, key, value):
     """n_policies = 10**9 made _setup_model build actors until the machine ran out of memory."""
-    SACD("MlpPolicy", "CartPole-v1", **SMALL).save(tmp_path / "m.zip")
+    SACD("MlpPolicy", "CartPole-v1", **tiny()).save(tmp_path / "m.zip")
     _rewrite_data(tmp_path / "m.zip", tmp_path / "bad.zip", lambda data: {**data, key: value})
     with pytest.raises(ModelLoadError) as caught:
         SACD.load(tmp_path / "bad.zip")

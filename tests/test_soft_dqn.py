@@ -5,12 +5,11 @@ import math
 import numpy as np
 import pytest
 import torch as th
+from helpers import small
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_maxent import SoftDQN
 from sb3_maxent.common.losses import huber_td_loss, soft_q_target
-
-SMALL = dict(buffer_size=500, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 
 
 def test_soft_q_target_by_hand():
@@ -37,7 +36,7 @@ def test_huber_td_loss_by_hand():
 
 
 def test_boltzmann_actions_follow_softmax_of_q():
-    model = SoftDQN("MlpPolicy", "CartPole-v1", ent_coef=0.5, seed=0, **SMALL)
+    model = SoftDQN("MlpPolicy", "CartPole-v1", ent_coef=0.5, seed=0, **small())
     observation = np.zeros(4, dtype=np.float32)
     with th.no_grad():
         q_values = model.q_net(model.policy.obs_to_tensor(observation)[0])[0]
@@ -49,7 +48,7 @@ def test_boltzmann_actions_follow_softmax_of_q():
 
 
 def test_policy_temperature_follows_the_annealing():
-    model = SoftDQN("MlpPolicy", "CartPole-v1", ent_coef="lin_1_0.1_0.5", train_freq=1, seed=0, **SMALL)
+    model = SoftDQN("MlpPolicy", "CartPole-v1", ent_coef="lin_1_0.1_0.5", train_freq=1, seed=0, **small())
     assert model.policy.temperature == pytest.approx(1.0)
     model.learn(200)
     assert model.policy.temperature == pytest.approx(0.1)
@@ -64,7 +63,7 @@ def test_refused_temperatures(ent_coef, message):
 
 def test_policy_saved_alone_keeps_its_temperature(tmp_path):
     """alpha is part of the policy's state: a policy saved alone samples at the temperature it was trained with."""
-    model = SoftDQN("MlpPolicy", "CartPole-v1", ent_coef=0.05, seed=0, **SMALL)
+    model = SoftDQN("MlpPolicy", "CartPole-v1", ent_coef=0.05, seed=0, **small())
     model.learn(60)
     assert model.policy.temperature == pytest.approx(0.05)
     with th.no_grad():  # Q(s, .) = (0, 0.1) everywhere: softmax at alpha 0.05 gives P(1) = 0.881, at alpha 1 0.525
@@ -95,7 +94,7 @@ def test_files_saved_before_alpha_was_a_buffer_load_with_a_warning(tmp_path):
     import warnings
     import zipfile
 
-    model = SoftDQN("MlpPolicy", "CartPole-v1", ent_coef=0.05, seed=0, **SMALL)
+    model = SoftDQN("MlpPolicy", "CartPole-v1", ent_coef=0.05, seed=0, **small())
     model.policy.save(tmp_path / "policy.pth")
     saved = th.load(tmp_path / "policy.pth", weights_only=False)
     del saved["state_dict"]["alpha"]
@@ -129,7 +128,7 @@ def test_files_saved_before_alpha_was_a_buffer_load_with_a_warning(tmp_path):
 def test_soft_dqn_updates_its_target_every_n_env_steps_as_dqn(n_envs, monkeypatch):
     """SB3's DQN convention: target_update_interval counts env steps (``_on_step`` calls times n_envs)."""
     env = make_vec_env("CartPole-v1", n_envs=n_envs)
-    model = SoftDQN("MlpPolicy", env, tau=1.0, target_update_interval=10, train_freq=4, gradient_steps=1, **SMALL)
+    model = SoftDQN("MlpPolicy", env, tau=1.0, target_update_interval=10, train_freq=4, gradient_steps=1, **small())
     calls = []
     original = model._polyak_update_targets
     monkeypatch.setattr(model, "_polyak_update_targets", lambda: (calls.append(model.num_timesteps), original()))

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 import torch as th
+from helpers import small
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_maxent import SQL
@@ -12,8 +13,6 @@ from sb3_maxent.common.losses import importance_sampled_soft_value
 from sb3_maxent.sql import sql as sql_module
 from sb3_maxent.sql.sql import svgd_particle_split
 from sb3_maxent.sql.svgd import MIN_BANDWIDTH, median_bandwidth, rbf_kernel, svgd_direction
-
-SMALL = dict(buffer_size=500, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 
 
 def test_rbf_kernel_by_hand():
@@ -92,7 +91,7 @@ def test_importance_sampled_soft_value():
 
 def test_sql_trains_saves_loads_and_predicts(tmp_path):
     env = make_vec_env("Pendulum-v1", n_envs=2, seed=0)
-    model = SQL("MlpPolicy", env, seed=0, n_svgd_particles=6, n_value_particles=4, **SMALL)
+    model = SQL("MlpPolicy", env, seed=0, n_svgd_particles=6, n_value_particles=4, **small())
     before = {key: value.clone() for key, value in model.policy.state_dict().items()}
     model.learn(200, progress_bar=True)
     after = model.policy.state_dict()
@@ -115,7 +114,7 @@ def test_sql_trains_saves_loads_and_predicts(tmp_path):
 
 def test_sql_same_seed_same_run():
     def run(seed):
-        model = SQL("MlpPolicy", "Pendulum-v1", seed=seed, n_svgd_particles=4, n_value_particles=4, **SMALL)
+        model = SQL("MlpPolicy", "Pendulum-v1", seed=seed, n_svgd_particles=4, n_value_particles=4, **small())
         model.learn(120)
         return {key: value.clone() for key, value in model.policy.state_dict().items()}
 
@@ -145,7 +144,7 @@ def test_kernel_update_ratio_is_the_fraction_updated():
     assert svgd_particle_split(16, 0.5) == (8, 8)
     assert svgd_particle_split(16, 0.25) == (12, 4)
     assert svgd_particle_split(10, 0.75) == (3, 7)
-    model = SQL("MlpPolicy", "Pendulum-v1", n_svgd_particles=16, kernel_update_ratio=0.25, **SMALL)
+    model = SQL("MlpPolicy", "Pendulum-v1", n_svgd_particles=16, kernel_update_ratio=0.25, **small())
     seen = {}
     original = sql_module.svgd_direction
 
@@ -155,7 +154,7 @@ def test_kernel_update_ratio_is_the_fraction_updated():
 
     sql_module.svgd_direction = spy
     try:
-        model.learn(SMALL["learning_starts"] + 2)
+        model.learn(model.learning_starts + 2)
     finally:
         sql_module.svgd_direction = original
     assert seen == {"fixed": 12, "updated": 4}
@@ -167,6 +166,6 @@ def test_sql_refuses_discrete_actions():
 
 
 def test_sql_annealed_temperature():
-    model = SQL("MlpPolicy", "Pendulum-v1", ent_coef="lin_0.5_0.1", n_svgd_particles=4, n_value_particles=4, **SMALL)
+    model = SQL("MlpPolicy", "Pendulum-v1", ent_coef="lin_0.5_0.1", n_svgd_particles=4, n_value_particles=4, **small())
     model.learn(150)
     assert 0.1 <= model.logger.name_to_value["train/ent_coef"] <= 0.5
