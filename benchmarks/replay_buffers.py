@@ -1,6 +1,6 @@
 """SB3's SAC against MaxEntSAC with uniform, ERE, PER and PER+ERE replay, in one process.
 
-    python -m benchmarks.replay_buffers sample                    # sample() cost of each buffer alone
+    python -m benchmarks.replay_buffers sample --envs HalfCheetahBulletEnv-v0 --repeats 5  # sampling, share of a step
     python -m benchmarks.replay_buffers overhead --steps 2000     # env-steps/s of full training, per buffer
     python -m benchmarks.replay_buffers learning --steps 50000 --seeds 0 1 2 \\
         --envs InvertedPendulumSwingupBulletEnv-v0 ReacherBulletEnv-v0 HalfCheetahBulletEnv-v0 HopperBulletEnv-v0
@@ -26,6 +26,8 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import EvalCallback
 
 from benchmarks.envs import evaluation_env
+from benchmarks.run import cpu_model
+from benchmarks.suites import PYBULLET_COMMON
 from sb3_maxent import EREReplayBuffer, MaxEntSAC, PrioritizedEREReplayBuffer, PrioritizedReplayBuffer
 from sb3_maxent.zoo.hyperparams import load_hyperparams
 
@@ -47,34 +49,66 @@ def make_model(name: str, env_id: str, seed: int, learning_starts: int | None = 
     return algo(hyperparams.pop("policy"), env_id, seed=seed, replay_buffer_class=buffer_class, **hyperparams)
 
 
+def _filled(buffer_class: type, obs_space: spaces.Box, act_space: spaces.Box, n: int) -> ReplayBuffer:
+    buffer = buffer_class(300_000, obs_space, act_space, device="cpu")
+    for _ in range(n):
+        buffer.add(obs_space.sample()[None], obs_space.sample()[None], act_space.sample()[None], np.zeros(1),
+                   np.zeros(1), [{}])  # fmt: skip
+    return buffer
+
+
+def _step_cpu_seconds(env_id: str, steps: int, warmup: int) -> float:
+    """CPU seconds per env step of MaxEntSAC with SB3's uniform buffer at the 100k suite's settings ([64, 64],
+    8 gradient steps every 8 env steps, batch 256), after ``warmup`` steps."""
+    settings = {**PYBULLET_COMMON, "learning_starts": warmup}
+    model = MaxEntSAC("MlpPolicy", env_id, seed=0, **settings)
+    model.learn(warmup + 200)
+    start = time.process_time()
+    model.learn(steps, reset_num_timesteps=False)
+    return (time.process_time() - start) / steps
+
+
 def bench_sample(args: argparse.Namespace) -> None:
-    """Time of one sample(256) from a buffer holding 100k transitions, and of update_priorities."""
+    """CPU time of one ``sample(256)`` (and ``update_priorities``) from a 300k buffer holding 100k HalfCheetah-sized
+    transitions, median of ``--repeats`` blocks of 500, and what each buffer adds to uniform sampling as a share of
+    one MaxEntSAC env step at the suite's settings on ``--envs[0]``, measured in the same process."""
     obs_space = spaces.Box(-1, 1, (26,), np.float32)
     act_space = spaces.Box(-1, 1, (6,), np.float32)
-    print("| buffer | sample(256) µs | update_priorities(256) µs |\n|---|---|---|")
-    for buffer_class in (ReplayBuffer, EREReplayBuffer, PrioritizedReplayBuffer, PrioritizedEREReplayBuffer):
-        buffer = buffer_class(300_000, obs_space, act_space, device="cpu")
-        for _ in range(100_000):
-            buffer.add(
-                obs_space.sample()[None],
-                obs_space.sample()[None],
-                act_space.sample()[None],
-                np.zeros(1),
-                np.zeros(1),
-                [{}],
-            )
-        samples = buffer.sample(256)
-        start = time.perf_counter()
-        for _ in range(args.repeats):
-            samples = buffer.sample(256)
-        sample_us = (time.perf_counter() - start) / args.repeats * 1e6
-        update_us = float("nan")
-        if hasattr(samples, "indices"):
-            start = time.perf_counter()
-            for _ in range(args.repeats):
-                buffer.update_priorities(samples.indices, np.random.uniform(size=256))
-            update_us = (time.perf_counter() - start) / args.repeats * 1e6
-        print(f"| {buffer_class.__name__} | {sample_us:.0f} | {update_us:.0f} |")
+    classes = (ReplayBuffer, EREReplayBuffer, PrioritizedReplayBuffer, PrioritizedEREReplayBuffer)
+    buffers = {cls: _filled(cls, obs_space, act_space, 100_000) for cls in classes}
+    times: dict[type, list[float]] = {cls: [] for cls in classes}
+    step_seconds = []
+    for _ in range(args.repeats):  # alternating, as the throughput benchmark
+        step_seconds.append(_step_cpu_seconds(args.envs[0], args.steps, args.warmup))
+        for cls, buffer in buffers.items():
+            start = time.process_time()
+            for _ in range(500):
+                samples = buffer.sample(256)
+                if hasattr(samples, "indices"):
+                    buffer.update_priorities(samples.indices, np.random.uniform(size=256))
+            times[cls].append((time.process_time() - start) / 500)
+    step = statistics.median(step_seconds)
+    uniform = statistics.median(times[ReplayBuffer])
+    tree = buffers[PrioritizedReplayBuffer].tree  # type: ignore[attr-defined]
+    leaves, values = np.random.randint(0, 100_000, size=256), np.random.uniform(size=256)
+    masses = np.sort(np.random.uniform(0, tree.total, size=256))
+    start = time.process_time()
+    for _ in range(2000):
+        tree.find(masses)
+        tree.set(leaves, values)
+    tree_seconds = (time.process_time() - start) / 2000
+    print(f"\nMaxEntSAC env step at the suite's settings on {args.envs[0]} (median of {args.repeats}): "
+          f"{step * 1e3:.2f} ms of CPU; CPU {cpu_model()}")  # fmt: skip
+    print("| buffer | sample(256) + update_priorities, µs (runs) | median | over uniform, µs | share of an env step |")
+    print("|---|---|---|---|---|")
+    for cls, values in times.items():
+        median = statistics.median(values)
+        runs = ", ".join(f"{v * 1e6:.0f}" for v in values)
+        extra = median - uniform
+        print(f"| {cls.__name__} | {runs} | {median * 1e6:.0f} | {extra * 1e6:+.0f} | {extra / step:+.1%} |")
+    print(
+        f"| the sum tree alone: find + set of 256 leaves | | {tree_seconds * 1e6:.0f} | | {tree_seconds / step:.1%} |"
+    )
 
 
 def bench_overhead(args: argparse.Namespace) -> None:
