@@ -3,20 +3,12 @@
 import numpy as np
 import pytest
 import torch as th
+from helpers import ALGORITHMS, small
 from stable_baselines3.common.env_util import make_vec_env
 
-from sb3_maxent import DSPG, SACD, SQL, MaxEntSAC, SoftDQN
+from sb3_maxent import DSPG, SACD, MaxEntSAC
 
-# (algorithm, a small env with an action space it supports); later algorithms join this list
-MODEL_LIST = [
-    (SACD, "CartPole-v1"),
-    (MaxEntSAC, "Pendulum-v1"),
-    (SoftDQN, "CartPole-v1"),
-    (DSPG, "Pendulum-v1"),
-    (SQL, "Pendulum-v1"),
-]
 LEARNED_TEMPERATURE = (SACD, MaxEntSAC, DSPG)
-SMALL = dict(buffer_size=500, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 
 
 def _params(model):
@@ -27,14 +19,14 @@ def _params(model):
     "model_class, env_id, ent_coef",
     [
         (model_class, env_id, ent_coef)
-        for model_class, env_id in MODEL_LIST
+        for model_class, env_id in ALGORITHMS
         for ent_coef in ["auto_0.3", 0.2, "lin_0.5_0.05"]
         if model_class in LEARNED_TEMPERATURE or ent_coef != "auto_0.3"
     ],
 )
 def test_save_load(model_class, env_id, ent_coef, tmp_path):
     env = make_vec_env(env_id, n_envs=2, seed=0)
-    model = model_class("MlpPolicy", env, ent_coef=ent_coef, seed=0, **SMALL)
+    model = model_class("MlpPolicy", env, ent_coef=ent_coef, seed=0, **small())
     model.learn(300)
     observations = np.stack([env.observation_space.sample() for _ in range(20)])
     actions, _ = model.predict(observations, deterministic=True)
@@ -69,13 +61,13 @@ def test_save_load(model_class, env_id, ent_coef, tmp_path):
         assert loaded.temperature.value(1.0).item() != pytest.approx(alpha)
 
 
-@pytest.mark.parametrize("model_class, env_id", MODEL_LIST)
+@pytest.mark.parametrize("model_class, env_id", ALGORITHMS)
 def test_replay_buffer_round_trip(model_class, env_id, tmp_path):
-    model = model_class("MlpPolicy", env_id, seed=0, **SMALL)
+    model = model_class("MlpPolicy", env_id, seed=0, **small())
     model.learn(300)
     model.save_replay_buffer(tmp_path / "buffer.pkl")
     buffer = model.replay_buffer
-    fresh = model_class("MlpPolicy", env_id, seed=1, **SMALL)
+    fresh = model_class("MlpPolicy", env_id, seed=1, **small())
     fresh.load_replay_buffer(tmp_path / "buffer.pkl")
     loaded = fresh.replay_buffer
     assert loaded.pos == buffer.pos and loaded.full == buffer.full
@@ -85,9 +77,9 @@ def test_replay_buffer_round_trip(model_class, env_id, tmp_path):
     assert fresh.replay_buffer.size() == min(buffer.size() + 100, 500)
 
 
-@pytest.mark.parametrize("model_class, env_id", MODEL_LIST)
+@pytest.mark.parametrize("model_class, env_id", ALGORITHMS)
 def test_policy_save_load_alone(model_class, env_id, tmp_path):
-    model = model_class("MlpPolicy", env_id, seed=0, **SMALL)
+    model = model_class("MlpPolicy", env_id, seed=0, **small())
     model.learn(100)
     model.policy.save(tmp_path / "policy.pth")
     policy = type(model.policy).load(tmp_path / "policy.pth")
@@ -98,10 +90,10 @@ def test_policy_save_load_alone(model_class, env_id, tmp_path):
     )
 
 
-@pytest.mark.parametrize("model_class, env_id", MODEL_LIST)
+@pytest.mark.parametrize("model_class, env_id", ALGORITHMS)
 def test_same_seed_same_run(model_class, env_id):
     def run(seed):
-        model = model_class("MlpPolicy", env_id, seed=seed, **SMALL)
+        model = model_class("MlpPolicy", env_id, seed=seed, **small())
         model.learn(300)
         buffer = model.replay_buffer
         return buffer.actions[: buffer.pos].sum(), buffer.rewards[: buffer.pos].sum(), _params(model)
@@ -115,7 +107,7 @@ def test_same_seed_same_run(model_class, env_id):
 
 
 def test_sacd_deterministic_predict_is_argmax():
-    model = SACD("MlpPolicy", "CartPole-v1", seed=0, **SMALL)
+    model = SACD("MlpPolicy", "CartPole-v1", seed=0, **small())
     observations = np.stack([model.observation_space.sample() for _ in range(50)])
     obs_tensor, _ = model.policy.obs_to_tensor(observations)
     with th.no_grad():

@@ -16,16 +16,14 @@ import numpy as np
 import optuna
 import pytest
 import torch as th
+from helpers import ALGORITHMS, tiny
 
-from sb3_maxent import DSPG, SACD, SQL, MaxEntSAC, SoftDQN
+from sb3_maxent import SACD
 from sb3_maxent.cli import main
 from sb3_maxent.common.serialization import ModelLoadError
 from sb3_maxent.zoo.hyperparams import EVALUATED_KEYS
 
 th.set_num_threads(1)
-SMALL = dict(buffer_size=200, learning_starts=20, batch_size=8, policy_kwargs=dict(net_arch=[8]))
-POLICY_MODELS = [(SACD, "CartPole-v1"), (MaxEntSAC, "Pendulum-v1"), (SoftDQN, "CartPole-v1"), (DSPG, "Pendulum-v1")]
-POLICY_MODELS.append((SQL, "Pendulum-v1"))
 ATTEMPTS: dict[str, int] = {}
 # One pytest-xdist worker runs this whole module (pyproject.toml sets ``--dist loadgroup``), so that
 # ATTEMPTS counts every attempt and test_attempts_counted, the last test here, sees them all.
@@ -128,7 +126,7 @@ def test_a_tampered_statistics_file_beside_a_trained_agent_is_refused(tmp_path):
     marker = tmp_path / "marker"
     run = tmp_path / "run"
     (run / "CartPole-v1").mkdir(parents=True)
-    SACD("MlpPolicy", "CartPole-v1", **SMALL).save(run / "CartPole-v1.zip")
+    SACD("MlpPolicy", "CartPole-v1", **tiny()).save(run / "CartPole-v1.zip")
     (run / "CartPole-v1" / "vecnormalize.pkl").write_bytes(pickle.dumps(Payload(marker)))
     args = ["--algo", "sacd", "--env", "CartPole-v1", "-n", "100", "-f", str(tmp_path / "logs")]
     args += ["-i", str(run / "CartPole-v1.zip"), "--hyperparams", "normalize:True", "policy_kwargs:dict(net_arch=[8])"]
@@ -181,9 +179,9 @@ def test_export_of_a_tampered_algo_is_an_exit_2(algo, tmp_path, capsys):
 
 
 # --- 4. a policy saved alone ---------------------------------------------------------------------------------
-@pytest.mark.parametrize("model_class, env_id", POLICY_MODELS)
+@pytest.mark.parametrize("model_class, env_id", ALGORITHMS)
 def test_policy_saved_alone_loads_safely_and_payloads_are_refused(model_class, env_id, tmp_path):
-    model = model_class("MlpPolicy", env_id, seed=0, **SMALL)
+    model = model_class("MlpPolicy", env_id, seed=0, **tiny())
     policy_class = type(model.policy)
     model.policy.save(tmp_path / "policy.pth")
     loaded = policy_class.load(tmp_path / "policy.pth")
@@ -225,7 +223,7 @@ def _copy_zip(source, target, extra_name, extra_size, compression=zipfile.ZIP_DE
 
 
 def test_an_unused_huge_member_is_never_inflated(tmp_path):
-    model = SACD("MlpPolicy", "CartPole-v1", **SMALL)
+    model = SACD("MlpPolicy", "CartPole-v1", **tiny())
     model.save(tmp_path / "m.zip")
     _copy_zip(tmp_path / "m.zip", tmp_path / "bomb.zip", "junk", 256 << 20)  # 256 MiB of zeros, ~250 kB on disk
     assert (tmp_path / "bomb.zip").stat().st_size < 2 << 20
@@ -239,7 +237,7 @@ def test_an_unused_huge_member_is_never_inflated(tmp_path):
 def test_a_member_larger_than_the_limit_is_refused(tmp_path, monkeypatch):
     from sb3_maxent.common import serialization
 
-    model = SACD("MlpPolicy", "CartPole-v1", **SMALL)
+    model = SACD("MlpPolicy", "CartPole-v1", **tiny())
     model.save(tmp_path / "m.zip")
     _copy_zip(tmp_path / "m.zip", tmp_path / "bomb.zip", "extra.pth", 8 << 20)
     monkeypatch.setattr(serialization, "MAX_LOAD_BYTES", 4 << 20)
@@ -273,7 +271,7 @@ BUFFER_DAMAGE = {
 
 @pytest.mark.parametrize("damage", list(BUFFER_DAMAGE))
 def test_a_buffer_that_does_not_fit_is_refused_and_the_buffer_stays(damage, tmp_path):
-    model = SACD("MlpPolicy", "CartPole-v1", seed=0, **SMALL)
+    model = SACD("MlpPolicy", "CartPole-v1", seed=0, **tiny())
     model.learn(40)
     change, needle = BUFFER_DAMAGE[damage]
     path = _buffer_with(model, tmp_path, change)
@@ -316,7 +314,7 @@ def test_vec_normalize_statistics_are_checked_against_the_env(damage, tmp_path):
 # --- 8. saved hyperparameters of the wrong type ---------------------------------------------------------------
 @pytest.mark.parametrize("key, value", [("gamma", "0.99"), ("tau", 2.0), ("batch_size", 0), ("buffer_size", "big")])
 def test_saved_hyperparameters_are_type_checked_at_load(key, value, tmp_path):
-    SACD("MlpPolicy", "CartPole-v1", **SMALL).save(tmp_path / "m.zip")
+    SACD("MlpPolicy", "CartPole-v1", **tiny()).save(tmp_path / "m.zip")
     with zipfile.ZipFile(tmp_path / "m.zip") as old, zipfile.ZipFile(tmp_path / "bad.zip", "w") as new:
         for name in old.namelist():
             content = old.read(name)
