@@ -30,8 +30,10 @@ def check_ensemble(n_policies: object, ensemble_predict: object) -> None:
 class PolicyEnsembleMixin:
     """The ensemble side of an SB3 off-policy algorithm; put it before ``OffPolicyAlgorithm`` in the bases.
 
-    It expects ``n_policies``, ``ensemble_predict``, ``_episode_members`` and ``_collecting`` set in ``__init__``,
-    and the algorithm's ``_ensemble_score``.
+    It owns ``n_policies``, ``ensemble_predict``, the members (``actors``), the member of each env's episode and
+    their generator, and what of them is saved (:meth:`_ensemble_save_params`). The algorithm calls
+    :meth:`_init_ensemble` in ``__init__`` and :meth:`_setup_ensemble` in ``_setup_model``, and implements
+    :meth:`_ensemble_score`.
     """
 
     n_policies: int
@@ -40,31 +42,44 @@ class PolicyEnsembleMixin:
     _collecting: bool
     actors: list[Any]
 
-    def _setup_ensemble(self) -> None:
+    def _init_ensemble(self, n_policies: int, ensemble_predict: str) -> None:
+        """Check and keep the constructor's ``n_policies`` and ``ensemble_predict``."""
+        check_ensemble(n_policies, ensemble_predict)
+        self.n_policies, self.ensemble_predict = int(n_policies), ensemble_predict
+        self._episode_members = None
+        self._collecting = False
+
+    def _setup_ensemble(self, actor: Any) -> None:
         """With ``n_policies = K > 1``: K actors, one replay buffer, shared critics and temperature.
 
-        Member 0 is the policy's ``actor``; members 1..K-1 live in ``policy.extra_actors`` (so the policy's
-        state dict and ``save`` hold them all), each with its own optimizer. Every gradient step updates
-        every member on the same batch against the shared critics, whose soft target averages the
-        members' soft values (the uniform mixture of the members, which is what collects the data). Each
-        episode of each env is played by one member drawn uniformly with a generator seeded by ``seed``.
+        Member 0 is ``actor``, the policy's (None for a policy without one: SoftDQN's); members 1..K-1 live in
+        ``policy.extra_actors`` (so the policy's state dict and ``save`` hold them all), each with its own
+        optimizer. Every gradient step updates every member on the same batch against the shared critics, whose
+        soft target averages the members' soft values (the uniform mixture of the members, which is what collects
+        the data). Each episode of each env is played by one member drawn uniformly with a generator seeded by
+        ``seed``.
         """
-        self.actors = [self.actor] if hasattr(self, "actor") else []  # SoftDQN has no actor
+        self.actors = [] if actor is None else [actor]
         if self.n_policies == 1:
             return
-        if getattr(self, "exploration", None) is not None:
-            raise ValueError(f"exploration={self.exploration!r} does not combine with n_policies > 1 (yet)")
         extra = []
         for _ in range(self.n_policies - 1):
-            actor = self.policy.make_actor()
-            actor.optimizer = self.policy.optimizer_class(  # type: ignore[call-arg]
-                actor.parameters(), lr=self.lr_schedule(1), **policy_optimizer_kwargs(self.policy)
+            member = self.policy.make_actor()
+            member.optimizer = self.policy.optimizer_class(  # type: ignore[call-arg]
+                member.parameters(), lr=self.lr_schedule(1), **policy_optimizer_kwargs(self.policy)
             )
-            extra.append(actor)
+            extra.append(member)
         self.policy.extra_actors = th.nn.ModuleList(extra)
-        self.actors = [self.actor, *extra]
+        self.actors = [actor, *extra]
         # load() restores the generator saved with the model before it calls _setup_model
-        self._ensemble_rng = getattr(self, "_ensemble_rng", None) or np.random.default_rng(self.seed)
+        self._ensemble_rng = self.__dict__.get("_ensemble_rng") or np.random.default_rng(self.seed)
+
+    def _ensemble_save_params(self) -> list[str]:
+        """The optimizers of members 1..K-1, saved beside the policy (whose state dict holds their weights)."""
+        return [f"policy.extra_actors.{i}.optimizer" for i in range(self.n_policies - 1)]
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "actors"]  # type: ignore[misc]
 
     def _draw_members(self, env_indices: np.ndarray) -> None:
         """Draw the member that plays the next episode of each env in ``env_indices``."""

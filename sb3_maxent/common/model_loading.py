@@ -13,13 +13,14 @@ import io
 import math
 import os
 import pathlib
+from collections.abc import Iterable
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
 from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
-from stable_baselines3.common.save_util import recursive_getattr
+from stable_baselines3.common.save_util import recursive_getattr, save_to_zip_file
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.utils import get_device
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
@@ -81,7 +82,34 @@ def _leaf_spaces(space: Any) -> list[Any]:
 
 
 class SafeLoadingMixin:
-    """SB3's loading methods, checked and all or nothing; put it before SB3's ``BaseAlgorithm`` in the bases."""
+    """SB3's loading methods, checked and all or nothing, and SB3's ``save``; put it before SB3's ``BaseAlgorithm``
+    in the bases."""
+
+    def save(
+        self,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        exclude: Iterable[str] | None = None,
+        include: Iterable[str] | None = None,
+    ) -> None:
+        """SB3's ``save`` (stable_baselines3/common/base_class.py), step for step, with :meth:`_saved_values` added to
+        the attributes it saves. The parameters are SB3's."""
+        data = {**self.__dict__, **self._saved_values()}
+        excluded = set(exclude or []).union(self._excluded_save_params())  # type: ignore[attr-defined]
+        if include is not None:
+            excluded = excluded.difference(include)
+        state_dicts_names, torch_variable_names = self._get_torch_save_params()  # type: ignore[attr-defined]
+        # the objects saved as state dicts and tensors are not saved as data
+        excluded.update(name.split(".")[0] for name in state_dicts_names + torch_variable_names)
+        for name in excluded:
+            data.pop(name, None)
+        pytorch_variables = {name: recursive_getattr(self, name) for name in torch_variable_names}
+        params = self.get_parameters()  # type: ignore[attr-defined]
+        save_to_zip_file(path, data=data, params=params, pytorch_variables=pytorch_variables)
+
+    def _saved_values(self) -> dict[str, Any]:
+        """Values that :meth:`save` writes beside the instance's attributes, under their names (none by default): a
+        property that another class's ``load`` reads as an attribute."""
+        return {}
 
     @classmethod
     def load(  # type: ignore[override]
@@ -233,8 +261,9 @@ class SafeLoadingMixin:
         return merged
 
     def _expected_variable_shapes(self) -> dict[str, tuple[int, ...]]:
-        """Shapes of the plain tensors saved beside the state dicts (SB3 assigns them without a check)."""
-        return {"temperature.log_ent_coef": (1,)} if self.temperature.learned else {}
+        """Shapes of the plain tensors saved beside the state dicts (SB3 assigns them without a check); the algorithm
+        names its own (none by default)."""
+        return {}
 
     def _check_variables(self, path: Any) -> None:
         for name, shape in self._expected_variable_shapes().items():

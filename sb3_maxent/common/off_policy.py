@@ -2,7 +2,8 @@
 
 The training template alone: the temperature, the target networks and the loop over gradient steps. The
 ensemble side lives in :mod:`sb3_maxent.common.ensembles`, loading in :mod:`sb3_maxent.common.model_loading`,
-the precision options in :mod:`sb3_maxent.common.precision`.
+the graphed step in :mod:`sb3_maxent.common.step_graph`, the precision options in
+:mod:`sb3_maxent.common.precision`.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import warnings
 from collections import defaultdict
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -28,7 +29,7 @@ from sb3_maxent.common.buffers import (
     PrioritizedReplayBufferSamples,
     ProgressAwareReplayBuffer,
 )
-from sb3_maxent.common.ensembles import PolicyEnsembleMixin, check_ensemble
+from sb3_maxent.common.ensembles import PolicyEnsembleMixin
 from sb3_maxent.common.entropies import EntropyMeasure, make_entropy_measure
 from sb3_maxent.common.losses import critic_loss
 from sb3_maxent.common.model_loading import SafeLoadingMixin
@@ -38,8 +39,8 @@ from sb3_maxent.common.precision import (
     float32_matmul_precision,
     mixed_precision,
 )
-from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
-from sb3_maxent.common.step_graph import StepGraph, graph_is_stale, make_capturable, prepare_for_capture
+from sb3_maxent.common.schedules import AnnealedValue
+from sb3_maxent.common.step_graph import StepGraphMixin
 from sb3_maxent.common.target_updates import polyak_update_foreach
 from sb3_maxent.common.temperature import Temperature, check_ent_coef
 
@@ -78,30 +79,19 @@ def distribution_validation(enabled: bool) -> Iterator[None]:
         th.distributions.Distribution.set_default_validate_args(previous)
 
 
-def _check_capturable(buffer_class: Any, use_sde: bool) -> None:
-    """Refuse, with the reason, what a CUDA graph cannot replay (:mod:`sb3_maxent.common.step_graph`)."""
-    if isinstance(buffer_class, type) and issubclass(buffer_class, PrioritizedReplayBuffer):
-        raise ValueError(
-            f"cuda_graph=True cannot capture {buffer_class.__name__}: prioritized replay sends new priorities to "
-            "its sum tree on the host every gradient step. Use uniform replay or EREReplayBuffer, or cuda_graph=False."
-        )
-    if use_sde:
-        raise ValueError("cuda_graph=True cannot capture gSDE, which draws a new noise matrix every gradient step: "
-                         "use use_sde=False, or cuda_graph=False.")  # fmt: skip
-
-
-class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyAlgorithm):
+class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, StepGraphMixin, OffPolicyAlgorithm):
     """SB3's ``OffPolicyAlgorithm`` with the maximum-entropy pieces every algorithm here shares.
 
-    A subclass passes ``ent_coef`` and ``target_entropy`` and implements :meth:`_default_target_entropy`,
-    :meth:`_check_action_space` and :meth:`_gradient_step`; its policy has ``actor``, ``critic`` and
-    ``critic_target``. It gets:
+    A subclass passes ``ent_coef`` and ``target_entropy`` and implements :meth:`_check_action_space`,
+    :meth:`_gradient_step` and, where alpha can be learned, :meth:`_default_target_entropy`; its policy has
+    ``actor``, ``critic`` and ``critic_target``. It gets:
 
     - ``self.temperature`` (:class:`~sb3_maxent.common.temperature.Temperature`), saved and loaded with
-      the model (``log_ent_coef`` and its optimizer),
-    - :meth:`_update_target_networks`, counting ``target_update_interval`` in gradient steps over the
-      whole run (SB3's SAC counts within one ``train()`` call, so with ``gradient_steps=1`` its interval
-      has no effect),
+      the model (``log_ent_coef`` and its optimizer); ``target_entropy_spec`` keeps the constructor's
+      ``target_entropy`` and :attr:`target_entropy` is the target now, a float,
+    - the target networks' update, every ``target_update_interval`` gradient steps over the whole run (SB3's
+      SAC counts within one ``train()`` call, so with ``gradient_steps=1`` its interval has no effect), or
+      every ``target_update_interval`` environment steps as SB3's DQN (:attr:`TARGET_UPDATE_UNIT`),
     - :meth:`train`: the loop over gradient steps, the temperature update and the ``train/ent_coef``,
       ``train/entropy``, ``train/target_entropy``, ``train/ent_coef_loss`` logger keys; a subclass writes
       only :meth:`_gradient_step`.
@@ -136,9 +126,13 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
     temperature: Temperature
     entropy_measure: EntropyMeasure
 
-    #: Whether alpha can be learned (``ent_coef="auto"``); a class that cannot says why in the next attribute.
+    #: Whether alpha can be learned (``ent_coef="auto"``); a class that cannot says why in the next attribute, and
+    #: has no target entropy (nor :meth:`_default_target_entropy`).
     LEARNABLE_TEMPERATURE: ClassVar[bool] = True
     FIXED_TEMPERATURE_REASON: ClassVar[str] = ""
+    #: What ``target_update_interval`` counts: ``"gradient_step"`` (over the whole run) or ``"env_step"`` (as SB3's
+    #: DQN, so that DQN's hyperparameters carry over).
+    TARGET_UPDATE_UNIT: ClassVar[str] = "gradient_step"
 
     def __init__(
         self,
@@ -158,17 +152,13 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         cuda_graph: bool = False,
         **kwargs: Any,
     ):
-        check_ent_coef(ent_coef)
-        if not self.LEARNABLE_TEMPERATURE and isinstance(ent_coef, str) and ent_coef.strip().lower().startswith("auto"):
+        if check_ent_coef(ent_coef) and not self.LEARNABLE_TEMPERATURE:
             raise ValueError(
                 f"{type(self).__name__} does not learn its temperature (ent_coef={ent_coef!r}): "
                 f"{self.FIXED_TEMPERATURE_REASON}"
             )
         check_precision(precision, matmul_precision)
-        check_ensemble(n_policies, ensemble_predict)
-        make_entropy_measure(entropy, entropic_index, order)  # fails early on a bad measure
-        if not (isinstance(target_entropy, str) and target_entropy == "auto"):
-            parse_annealed(target_entropy, "target_entropy")
+        self._init_ensemble(n_policies, ensemble_predict)
         if int(target_update_interval) < 1:
             raise ValueError(f"target_update_interval must be >= 1, got {target_update_interval}")
         buffer_class = kwargs.get("replay_buffer_class")
@@ -179,8 +169,7 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
                 f"n_steps={kwargs['n_steps']} cannot be combined with {buffer_class.__name__}: n-step returns need "
                 "SB3's NStepReplayBuffer. Use n_steps=1 with this buffer, or drop replay_buffer_class."
             )
-        if cuda_graph:
-            _check_capturable(buffer_class, kwargs.get("use_sde", False))
+        self._init_step_graph(cuda_graph, buffer_class, kwargs.get("use_sde", False))
         # SB3 writes use_sde into policy_kwargs: copy it so that the caller's dict is left as it was
         kwargs["policy_kwargs"] = dict(kwargs.get("policy_kwargs") or {})
         if env is not None:
@@ -191,19 +180,18 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         # __init__ and _setup_model (next in its MRO) must not run; this class does their work
         OffPolicyAlgorithm.__init__(self, policy, env, *args, **kwargs)
         self.ent_coef = ent_coef
-        self.target_entropy = target_entropy
+        self.target_entropy_spec = target_entropy
         self.target_update_interval = int(target_update_interval)
+        if self.TARGET_UPDATE_UNIT == "env_step":
+            self._n_calls = 0  # env steps (calls of _on_step), as SB3's DQN counts them
         self.entropy, self.entropic_index, self.order = entropy, entropic_index, order
-        self.n_policies, self.ensemble_predict = int(n_policies), ensemble_predict
         self.matmul_precision = matmul_precision
         self.precision = precision
-        self.cuda_graph = bool(cuda_graph)
-        self._episode_members: np.ndarray | None = None
-        self._collecting = False
 
     # -- hooks for subclasses ---------------------------------------------------------------------
     def _default_target_entropy(self) -> float | str | AnnealedValue:
-        """Target entropy used for ``target_entropy="auto"``: a documented function of the action space."""
+        """Target entropy used for ``target_entropy="auto"``: a documented function of the action space. Only
+        called where alpha can be learned (:attr:`LEARNABLE_TEMPERATURE`)."""
         raise NotImplementedError
 
     def _check_action_space(self, action_space: spaces.Space) -> None:
@@ -213,6 +201,7 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
     def _setup_model(self) -> None:
         self._check_action_space(self.action_space)  # again: load() builds the model without an env
         self.entropy_measure = make_entropy_measure(self.entropy, self.entropic_index, self.order)
+        self._adopt_saved_target_entropy(self.__dict__.pop("target_entropy", None))
         with warnings.catch_warnings():
             if self._n_step_buffer_is_set_up():  # a reloaded n-step model: SB3's warning would be false
                 warnings.filterwarnings(
@@ -220,17 +209,13 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
                 )
             OffPolicyAlgorithm._setup_model(self)  # by name: see __init__
         self._create_aliases()
-        self._setup_ensemble()
+        self._setup_ensemble(self.actor)
         self._batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
         self._batch_norm_stats_target = get_parameters_by_name(self.critic_target, ["running_"])
         self._setup_temperature()
         for optimizer in self._optimizers():
             clear_autocast_cache_after_steps(optimizer)
-            if self.cuda_graph:
-                prepare_for_capture(optimizer)
-        self._step_graph: StepGraph | None = None
-        self._graph_inputs: dict[str, th.Tensor] = {}
-        self._graph_keys: list[str] = []
+        self._setup_step_graph(self._optimizers())
 
     def _n_step_buffer_is_set_up(self) -> bool:
         """Whether ``replay_buffer_class`` is SB3's ``NStepReplayBuffer`` with this model's ``n_steps`` and
@@ -247,14 +232,31 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         self.critic = self.policy.critic
         self.critic_target = self.policy.critic_target
 
+    def _adopt_saved_target_entropy(self, saved: Any) -> None:
+        """A file saved before ``target_entropy_spec`` holds the constructor's ``target_entropy`` under that name."""
+        if saved is not None:
+            self.target_entropy_spec = saved
+
     def _setup_temperature(self) -> None:
-        target = self._default_target_entropy() if self.target_entropy == "auto" else self.target_entropy
+        target = None  # alpha is never learned: no target
+        if self.LEARNABLE_TEMPERATURE:
+            spec = self.target_entropy_spec
+            target = self._default_target_entropy() if isinstance(spec, str) and spec == "auto" else spec
         self.temperature = Temperature(
             self.ent_coef,
             target_entropy=target,
             learning_rate=self.lr_schedule(1),
             device=self.device,
         )
+
+    @property
+    def target_entropy(self) -> float | None:
+        """The target entropy now, a float (SAC's ``target_entropy``): the temperature's target at the current
+        progress; None before the model is set up, and where alpha is never learned. The constructor's
+        ``target_entropy`` (``"auto"``, a float or an annealing string) is ``target_entropy_spec``."""
+        temperature = self.__dict__.get("temperature")
+        target = None if temperature is None else temperature.target_entropy(self._current_progress_remaining)
+        return None if target is None else float(target)
 
     def _sample_replay(self, batch_size: int) -> ReplayBufferSamples | PrioritizedReplayBufferSamples:
         """A batch from the replay buffer; buffers that anneal (ERE's eta, PER's beta) get the progress first."""
@@ -307,13 +309,22 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         return [(self.critic, self.critic_target)]
 
     def _update_target_networks(self) -> None:
-        """Polyak update ``target <- tau net + (1 - tau) target`` of every :meth:`_target_networks` pair on schedule.
+        """Polyak update ``target <- tau net + (1 - tau) target`` of every :meth:`_target_networks` pair on schedule,
+        when :attr:`TARGET_UPDATE_UNIT` is ``"gradient_step"``.
 
-        Call once per gradient step, *after* incrementing ``self._n_updates``. ``tau=1`` with
+        Called once per gradient step, *after* incrementing ``self._n_updates``. ``tau=1`` with
         ``target_update_interval=N`` gives hard updates every N gradient steps.
         """
-        if self._n_updates % self.target_update_interval == 0:
+        if self.TARGET_UPDATE_UNIT == "gradient_step" and self._n_updates % self.target_update_interval == 0:
             self._polyak_update_targets()
+
+    def _on_step(self) -> None:
+        """After each environment step (SB3's hook): when :attr:`TARGET_UPDATE_UNIT` is ``"env_step"``, the target
+        networks' update every ``target_update_interval`` env steps of all envs together, as SB3's DQN does."""
+        if self.TARGET_UPDATE_UNIT == "env_step":
+            self._n_calls += 1
+            if self._n_calls % max(self.target_update_interval // self.n_envs, 1) == 0:
+                self._polyak_update_targets()
 
     def _polyak_update_targets(self) -> None:
         """``target <- tau net + (1 - tau) target`` for every :meth:`_target_networks` pair, now."""
@@ -350,7 +361,11 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         progress_remaining = self._current_progress_remaining
         # an annealed target moves between train() calls, not within one
         target_entropy = self.temperature.target_entropy(progress_remaining)
-        graphed_step = self._graphed_step(progress_remaining, target_entropy) if self.cuda_graph else None
+        graphed_step = None
+        if self.cuda_graph:
+            graphed_step = self._graphed_step(
+                self._step, self.temperature, progress_remaining, target_entropy, self._optimizers()
+            )
         # Per-step values stay tensors on the device; they are averaged and read once per train() call
         # (log_means), so the loop has no host sync (issue 21): only prioritized replay reads its TD errors.
         logs: dict[str, list[th.Tensor]] = defaultdict(list)
@@ -370,7 +385,7 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         for key, value in log_means(logs).items():
             self.logger.record(f"train/{key}", value)
-        if self.LEARNABLE_TEMPERATURE:  # no target is logged where alpha is never learned
+        if target_entropy is not None:  # None where alpha is never learned
             self.logger.record("train/target_entropy", target_entropy)
         self._record_buffer_state()
 
@@ -385,7 +400,7 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
             self.logger.record("train/per_max_priority", buffer.max_priority)
 
     def _step(
-        self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, target_entropy: float | th.Tensor
+        self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, target_entropy: float | th.Tensor | None
     ) -> dict[str, th.Tensor]:
         """One gradient step: the algorithm's :meth:`_gradient_step`, then alpha's; returns the values to log
         (tensors on the device)."""
@@ -407,47 +422,6 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
             if loss_ent_coef is not None:
                 values["ent_coef_loss"] = loss_ent_coef
         return values
-
-    def _graphed_step(
-        self, progress_remaining: float, target_entropy: float
-    ) -> Callable[[ReplayBufferSamples], dict[str, th.Tensor]]:
-        """The gradient step of ``cuda_graph=True``: :meth:`_captured_step` on static buffers, captured once and
-        replayed (:class:`~sb3_maxent.common.step_graph.StepGraph`). Alpha (when it is not learned) and the target
-        entropy of this call are copied into one-element buffers that the graph reads. The optimizers were made
-        capturable by :meth:`_update_learning_rate`, just before."""
-        if graph_is_stale(self._optimizers()):  # a loaded state: new optimizer tensors the old graph does not read
-            self._step_graph = None
-        if not self._graph_inputs:
-            zeros = {"ent_coef": (1,), "target": ()}
-            self._graph_inputs = {key: th.zeros(shape, device=self.device) for key, shape in zeros.items()}
-        if not self.temperature.learned:
-            self._graph_inputs["ent_coef"].copy_(self.temperature.value(progress_remaining))
-        self._graph_inputs["target"].fill_(target_entropy)
-
-        def step(replay_data: ReplayBufferSamples) -> dict[str, th.Tensor]:
-            if self._step_graph is None or not self._step_graph.fits(replay_data):
-                self._step_graph = StepGraph(self._captured_step, self.device)
-            stacked = self._step_graph(replay_data)  # first: the first call writes the keys
-            return dict(zip(self._graph_keys, stacked, strict=True))
-
-        return step
-
-    def _captured_step(self, replay_data: ReplayBufferSamples) -> th.Tensor:
-        """:meth:`_step` as a CUDA graph records it: inputs from static buffers, the logged values in one tensor."""
-        if self.temperature.learned:  # exp(log alpha) inside the graph, as the previous replay left log alpha
-            ent_coef = self.temperature.value(progress_remaining=1.0)  # a learned alpha reads no progress
-        else:
-            ent_coef = self._graph_inputs["ent_coef"]
-        values = self._step(replay_data, ent_coef, self._graph_inputs["target"])
-        self._graph_keys = list(values)
-        return th.stack([value.detach().reshape(()).float() for value in values.values()])
-
-    def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
-        """SB3's schedule; with ``cuda_graph=True`` its value is then filled into the tensors the graph reads."""
-        super()._update_learning_rate(optimizers)
-        if self.cuda_graph:
-            for optimizer in optimizers if isinstance(optimizers, list) else [optimizers]:
-                make_capturable(optimizer)
 
     def learn(
         self: SelfMaxEntAlgorithm,
@@ -473,11 +447,7 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         return [
             *super()._excluded_save_params(),
             "_q_stats",
-            "_step_graph",
-            "_graph_inputs",
-            "_graph_keys",
             "actor",
-            "actors",
             "critic",
             "critic_target",
             "temperature",
@@ -487,10 +457,12 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, OffPolicyA
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
-        state_dicts = ["policy", "actor.optimizer", "critic.optimizer"]
-        state_dicts += [f"policy.extra_actors.{i}.optimizer" for i in range(self.n_policies - 1)]
+        state_dicts = ["policy", "actor.optimizer", "critic.optimizer", *self._ensemble_save_params()]
         variables: list[str] = []
         if self.temperature.learned:
             state_dicts.append("temperature.optimizer")
             variables.append("temperature.log_ent_coef")
         return state_dicts, variables
+
+    def _expected_variable_shapes(self) -> dict[str, tuple[int, ...]]:
+        return {"temperature.log_ent_coef": (1,)} if self.temperature.learned else {}

@@ -20,6 +20,9 @@ networks' update on its interval, the counters. Prioritized replay (its sum tree
 every step) and gSDE (a new noise matrix per step) cannot be captured; the algorithms refuse them with
 ``cuda_graph=True``. On a device other than CUDA there is nothing to capture: :class:`StepGraph` runs the step
 function itself on the same static buffers, which is how the CPU tests check the path.
+
+:class:`StepGraphMixin` gives the training template the option: its checks, the graphed step and the optimizers'
+preparation; it owns ``cuda_graph`` and the graph's state.
 """
 
 from __future__ import annotations
@@ -29,6 +32,9 @@ from collections.abc import Callable
 from typing import Any
 
 import torch as th
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
+
+from sb3_maxent.common.buffers import PrioritizedReplayBuffer
 
 #: Eager steps on a side stream before the capture, as PyTorch's notes recommend (optimizer states allocated).
 WARMUP_STEPS = 3
@@ -184,3 +190,94 @@ def plain_optimizer_state(_optimizer: th.optim.Optimizer, state_dict: dict[str, 
         if "capturable" in group:
             group["capturable"] = False
     return state_dict
+
+
+def check_capturable(buffer_class: Any, use_sde: bool) -> None:
+    """Refuse, with the reason, what a CUDA graph cannot replay: prioritized replay and gSDE."""
+    if isinstance(buffer_class, type) and issubclass(buffer_class, PrioritizedReplayBuffer):
+        raise ValueError(
+            f"cuda_graph=True cannot capture {buffer_class.__name__}: prioritized replay sends new priorities to "
+            "its sum tree on the host every gradient step. Use uniform replay or EREReplayBuffer, or cuda_graph=False."
+        )
+    if use_sde:
+        raise ValueError("cuda_graph=True cannot capture gSDE, which draws a new noise matrix every gradient step: "
+                         "use use_sde=False, or cuda_graph=False.")  # fmt: skip
+
+
+class StepGraphMixin:
+    """``cuda_graph=True`` for the training template; put it before ``OffPolicyAlgorithm`` in the bases.
+
+    It owns ``cuda_graph`` and the graph's state (``_step_graph``, its one-element inputs and the keys of its
+    outputs). The algorithm calls :meth:`_init_step_graph` in ``__init__`` and :meth:`_setup_step_graph` in
+    ``_setup_model``, and gives :meth:`_graphed_step` its one gradient step,
+    ``step(replay_data, ent_coef, target_entropy) -> values to log``, and its optimizers.
+    """
+
+    cuda_graph: bool
+    device: th.device
+
+    def _init_step_graph(self, cuda_graph: bool, buffer_class: Any, use_sde: bool) -> None:
+        """Check and keep the constructor's ``cuda_graph``."""
+        if cuda_graph:
+            check_capturable(buffer_class, use_sde)
+        self.cuda_graph = bool(cuda_graph)
+
+    def _setup_step_graph(self, optimizers: list[th.optim.Optimizer]) -> None:
+        """No graph yet; with ``cuda_graph=True``, ``optimizers`` get :func:`prepare_for_capture`'s hooks."""
+        if self.cuda_graph:
+            for optimizer in optimizers:
+                prepare_for_capture(optimizer)
+        self._step_graph: StepGraph | None = None
+        self._graph_inputs: dict[str, th.Tensor] = {}
+        self._graph_keys: list[str] = []
+
+    def _graphed_step(
+        self,
+        step: Callable[[ReplayBufferSamples, th.Tensor, Any], dict[str, th.Tensor]],
+        temperature: Any,
+        progress_remaining: float,
+        target_entropy: float | None,
+        optimizers: list[th.optim.Optimizer],
+    ) -> Callable[[ReplayBufferSamples], dict[str, th.Tensor]]:
+        """The gradient step of ``cuda_graph=True`` for one ``train()`` call: ``step`` on static buffers, captured
+        once and replayed (:class:`StepGraph`). Alpha (when ``temperature`` does not learn it) and the target
+        entropy of this call are copied into one-element buffers that the graph reads; a learned alpha is
+        ``exp(log alpha)`` inside the graph, as the previous replay left log alpha. The optimizers were made
+        capturable by :meth:`_update_learning_rate`, just before."""
+        if graph_is_stale(optimizers):  # a loaded state: new optimizer tensors the old graph does not read
+            self._step_graph = None
+        if not self._graph_inputs:
+            zeros = {"ent_coef": (1,), "target": ()}
+            self._graph_inputs = {key: th.zeros(shape, device=self.device) for key, shape in zeros.items()}
+        if not temperature.learned:
+            self._graph_inputs["ent_coef"].copy_(temperature.value(progress_remaining))
+        if target_entropy is not None:  # None: alpha is never learned
+            self._graph_inputs["target"].fill_(target_entropy)
+
+        def captured(replay_data: ReplayBufferSamples) -> th.Tensor:
+            """``step`` as a CUDA graph records it: inputs from static buffers, the logged values in one tensor."""
+            if temperature.learned:
+                ent_coef = temperature.value(progress_remaining=1.0)  # a learned alpha reads no progress
+            else:
+                ent_coef = self._graph_inputs["ent_coef"]
+            values = step(replay_data, ent_coef, self._graph_inputs["target"])
+            self._graph_keys = list(values)
+            return th.stack([value.detach().reshape(()).float() for value in values.values()])
+
+        def graphed(replay_data: ReplayBufferSamples) -> dict[str, th.Tensor]:
+            if self._step_graph is None or not self._step_graph.fits(replay_data):
+                self._step_graph = StepGraph(captured, self.device)
+            stacked = self._step_graph(replay_data)  # first: the first call writes the keys
+            return dict(zip(self._graph_keys, stacked, strict=True))
+
+        return graphed
+
+    def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
+        """SB3's schedule; with ``cuda_graph=True`` its value is then filled into the tensors the graph reads."""
+        super()._update_learning_rate(optimizers)  # type: ignore[misc]
+        if self.cuda_graph:
+            for optimizer in optimizers if isinstance(optimizers, list) else [optimizers]:
+                make_capturable(optimizer)
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_step_graph", "_graph_inputs", "_graph_keys"]  # type: ignore[misc]

@@ -59,7 +59,8 @@ class Temperature:
     """Owns alpha: constant, annealed, or learned against a (possibly annealed) target entropy.
 
     :param ent_coef: the user's ``ent_coef`` (see the module docstring)
-    :param target_entropy: the target entropy, used when alpha is learned; it is logged in every mode
+    :param target_entropy: the target entropy, used when alpha is learned and logged in every mode; None for an
+        algorithm whose alpha is never learned (it has no target)
     :param learning_rate: Adam learning rate for ``log_ent_coef`` (updated by the algorithm's lr schedule)
     :param device: torch device
     """
@@ -67,31 +68,24 @@ class Temperature:
     def __init__(
         self,
         ent_coef: float | str,
-        target_entropy: float | str | AnnealedValue,
+        target_entropy: float | str | AnnealedValue | None,
         learning_rate: float,
         device: th.device | str = "cpu",
     ) -> None:
         self.device = th.device(device)
-        self.target_schedule = parse_annealed(target_entropy, "target_entropy")
+        init_value, self.schedule = _parse_ent_coef(ent_coef)
+        if init_value is not None and target_entropy is None:
+            raise ValueError(f"ent_coef={ent_coef!r} learns alpha, which needs a target entropy (got None).")
+        self.target_schedule = None if target_entropy is None else parse_annealed(target_entropy, "target_entropy")
         self.log_ent_coef: th.Tensor | None = None
         self.optimizer: th.optim.Adam | None = None
-        init_value = _parse_auto(ent_coef) if isinstance(ent_coef, str) else None
         if init_value is not None:
-            self.schedule = None
             self.log_ent_coef = th.full((1,), math.log(init_value), device=self.device).requires_grad_(True)
             try:  # the fused kernel: one operation per step instead of about ten on a one-element tensor
                 self.optimizer = th.optim.Adam([self.log_ent_coef], lr=learning_rate, fused=True)
             except RuntimeError:  # a device without fused Adam
                 self.optimizer = th.optim.Adam([self.log_ent_coef], lr=learning_rate)
         else:
-            try:
-                self.schedule = parse_annealed(ent_coef, "ent_coef")
-            except (TypeError, ValueError) as error:
-                raise ValueError(
-                    f"{error} For ent_coef, 'auto' and 'auto_<initial value>' are accepted as well."
-                ) from None
-            if min(self.schedule.start, self.schedule.end) < 0.0:
-                raise ValueError(f"ent_coef={ent_coef!r}: the temperature cannot be negative.")
             self._constant = th.tensor([self.schedule.start], device=self.device) if self.schedule.is_constant else None
 
     @property
@@ -114,9 +108,9 @@ class Temperature:
             return self._constant
         return th.tensor([self.schedule(progress_remaining)], device=self.device)
 
-    def target_entropy(self, progress_remaining: float) -> float:
-        """Target entropy at this point of training."""
-        return self.target_schedule(progress_remaining)
+    def target_entropy(self, progress_remaining: float) -> float | None:
+        """Target entropy at this point of training (None without a target)."""
+        return None if self.target_schedule is None else self.target_schedule(progress_remaining)
 
     def update(
         self, entropy: th.Tensor, progress_remaining: float = 1.0, target_entropy: float | th.Tensor | None = None
@@ -141,6 +135,22 @@ class Temperature:
         return loss.detach()
 
 
-def check_ent_coef(ent_coef: object) -> None:
-    """Validate an ``ent_coef`` argument early (in ``__init__``), so that a typo fails before training."""
-    Temperature(ent_coef, 0.0, learning_rate=1e-3)  # type: ignore[arg-type]
+def _parse_ent_coef(ent_coef: float | str) -> tuple[float | None, AnnealedValue | None]:
+    """``(initial alpha, None)`` for a learned ``ent_coef``, ``(None, schedule)`` for a constant or annealed one."""
+    init_value = _parse_auto(ent_coef) if isinstance(ent_coef, str) else None
+    if init_value is not None:
+        return init_value, None
+    try:
+        schedule = parse_annealed(ent_coef, "ent_coef")
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{error} For ent_coef, 'auto' and 'auto_<initial value>' are accepted as well.") from None
+    if min(schedule.start, schedule.end) < 0.0:
+        raise ValueError(f"ent_coef={ent_coef!r}: the temperature cannot be negative.")
+    return None, schedule
+
+
+def check_ent_coef(ent_coef: object) -> bool:
+    """Validate an ``ent_coef`` argument early (in ``__init__``), so that a typo fails before training; return whether
+    it asks for a learned alpha."""
+    init_value, _ = _parse_ent_coef(ent_coef)  # type: ignore[arg-type]
+    return init_value is not None

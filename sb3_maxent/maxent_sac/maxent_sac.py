@@ -18,17 +18,13 @@ from stable_baselines3.sac.policies import Actor, SACPolicy
 
 from sb3_maxent.common.action_spaces import check_bounded_box_action_space
 from sb3_maxent.common.critics import critic_q_values
-from sb3_maxent.common.entropies import (
-    EntropyMeasure,
-    gaussian_entropy,
-    make_entropy_measure,
-    tsallis_clamped_fraction,
-)
+from sb3_maxent.common.entropies import EntropyMeasure, gaussian_entropy, tsallis_clamped_fraction
 from sb3_maxent.common.losses import actor_loss, soft_target
 from sb3_maxent.common.observations import repeat_observations
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
 from sb3_maxent.maxent_sac.exploration import oac_shifted_mean, q_upper_bound
 from sb3_maxent.maxent_sac.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
+from sb3_maxent.maxent_sac.sac_compat import SACAttributesMixin
 
 
 def continuous_target_entropy(action_dim: int, measure: EntropyMeasure) -> float:
@@ -55,7 +51,7 @@ def squashed_log_prob_per_dimension(actor: Actor, actions: th.Tensor) -> th.Tens
     return distribution.distribution.log_prob(gaussian_actions) - th.log(1.0 - actions.pow(2) + 1e-6)
 
 
-class MaxEntSAC(MaxEntOffPolicyAlgorithm, SAC):
+class MaxEntSAC(SACAttributesMixin, MaxEntOffPolicyAlgorithm, SAC):
     """Soft Actor-Critic (Haarnoja et al. 2018, https://arxiv.org/abs/1801.01290 and 1812.05905) for Box actions.
 
     SB3's SAC, step for step (same policy class, losses, update order and defaults), on the package's
@@ -68,6 +64,8 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm, SAC):
       ``train()`` call); with the default 1 both update every step,
     - ``train/entropy`` (``-log pi`` of the sampled actions, a one-sample estimate) and
       ``train/target_entropy`` are logged.
+
+    SAC's attributes and file layout come from :class:`~sb3_maxent.maxent_sac.sac_compat.SACAttributesMixin`.
 
     :param policy: the policy model to use (``MlpPolicy``, ``CnnPolicy``, ``MultiInputPolicy``: SB3's SACPolicy)
     :param env: the environment to learn from (if registered in Gymnasium, can be str)
@@ -218,101 +216,29 @@ class MaxEntSAC(MaxEntOffPolicyAlgorithm, SAC):
             raise ValueError("exploration='oac' shifts the Gaussian's mean; it does not combine with use_sde=True")
         if exploration == "oac" and (oac_delta < 0 or oac_beta_ub < 0):
             raise ValueError(f"oac_beta_ub and oac_delta must be >= 0, got {oac_beta_ub} and {oac_delta}")
+        if exploration is not None and self.n_policies > 1:
+            raise ValueError(f"exploration={exploration!r} does not combine with n_policies > 1 (yet)")
         self.exploration, self.oac_beta_ub, self.oac_delta = exploration, oac_beta_ub, oac_delta
         if int(n_entropy_samples) < 1:
             raise ValueError(f"n_entropy_samples must be >= 1, got {n_entropy_samples}")
-        measure = make_entropy_measure(entropy, entropic_index, order)
-        if measure.name == "renyi" and not measure.is_shannon and int(n_entropy_samples) < 2:
-            raise ValueError(
-                "entropy='renyi' needs n_entropy_samples >= 2: from one sample its estimate "
-                "log(pi^(beta-1)) / (1 - beta) is -log pi, the Shannon estimate. Pass e.g. n_entropy_samples=8."
-            )
         self.n_entropy_samples = int(n_entropy_samples)
         self._entropy_clamped: list[th.Tensor] = []  # per gradient step, for train/entropy_clamped (Tsallis)
         if _init_setup_model:
             self._setup_model()
 
     def _setup_model(self) -> None:
-        self._adopt_saved_target_entropy(self.__dict__.pop("target_entropy", None))
         super()._setup_model()
+        measure = self.entropy_measure
+        if measure.name == "renyi" and not measure.is_shannon and self.n_entropy_samples < 2:
+            raise ValueError(
+                "entropy='renyi' needs n_entropy_samples >= 2: from one sample its estimate "
+                "log(pi^(beta-1)) / (1 - beta) is -log pi, the Shannon estimate. Pass e.g. n_entropy_samples=8."
+            )
         if self.exploration == "oac" and self.critic.n_critics < 2:
             raise ValueError("exploration='oac' needs at least two critics for its upper bound (n_critics >= 2)")
 
     def _check_action_space(self, action_space: spaces.Space) -> None:
         check_bounded_box_action_space(action_space, "MaxEntSAC")
-
-    # -- SB3's SAC attributes, with SAC's meanings (docs/modules/maxent_sac.md, "A SAC where SB3 expects one") --
-    @property
-    def log_ent_coef(self) -> th.Tensor | None:
-        """log alpha, the learned parameter (SAC's ``log_ent_coef``); None when alpha is not learned."""
-        temperature = self.__dict__.get("temperature")
-        return None if temperature is None else temperature.log_ent_coef
-
-    @property
-    def ent_coef_optimizer(self) -> th.optim.Optimizer | None:
-        """The optimizer of ``log_ent_coef`` (SAC's ``ent_coef_optimizer``); None when alpha is not learned."""
-        temperature = self.__dict__.get("temperature")
-        return None if temperature is None else temperature.optimizer
-
-    @property
-    def ent_coef_tensor(self) -> th.Tensor | None:
-        """alpha now when it is not learned (SAC's ``ent_coef_tensor``: constant, or annealed here); else None."""
-        temperature = self.__dict__.get("temperature")
-        if temperature is None or temperature.learned:
-            return None
-        return temperature.value(self._current_progress_remaining)
-
-    @property
-    def target_entropy(self) -> Any:
-        """The target entropy now, a float, as SAC's ``target_entropy`` once the model is set up; the constructor's
-        value (``"auto"``, a float, an annealing string) before that. That value is kept as ``target_entropy_spec``.
-        """
-        temperature = self.__dict__.get("temperature")
-        if temperature is None:
-            return self.target_entropy_spec
-        return float(temperature.target_entropy(self._current_progress_remaining))
-
-    @target_entropy.setter
-    def target_entropy(self, value: Any) -> None:
-        self.__dict__["target_entropy_spec"] = value
-
-    @property
-    def target_entropy_spec(self) -> Any:
-        """The ``target_entropy`` given to the constructor (saved with the model)."""
-        return self.__dict__.get("target_entropy_spec", "auto")
-
-    def _adopt_saved_target_entropy(self, saved: Any) -> None:
-        """A loaded file's ``target_entropy``: an earlier MaxEntSAC's constructor value (a string, or a float
-        spec), SB3's SAC's float, or this class's own copy of SAC's float (equal to what ``"auto"`` gives)."""
-        if saved is None:
-            return
-        if isinstance(saved, str):
-            self.__dict__["target_entropy_spec"] = saved
-        elif self.target_entropy_spec == "auto":
-            measure = make_entropy_measure(self.entropy, self.entropic_index, self.order)
-            default = continuous_target_entropy(int(np.prod(self.action_space.shape)), measure)  # type: ignore[arg-type]
-            if not math.isclose(float(saved), default, rel_tol=1e-6, abs_tol=1e-6):
-                self.__dict__["target_entropy_spec"] = float(saved)
-
-    def save(self, *args: Any, **kwargs: Any) -> None:
-        """SB3's ``save``; the file also holds ``target_entropy`` as SAC's float, so that SB3's ``SAC.load`` reads it
-        (``target_entropy_spec`` keeps the constructor's value for MaxEntSAC)."""
-        self.__dict__["target_entropy"] = self.target_entropy
-        try:
-            super().save(*args, **kwargs)
-        finally:
-            self.__dict__.pop("target_entropy", None)
-
-    #: SAC's names for the temperature's parts, so that SB3's ``SAC.load`` reads a MaxEntSAC file and back
-    LEGACY_PARAMETER_NAMES: ClassVar[dict[str, str]] = {"ent_coef_optimizer": "temperature.optimizer"}
-
-    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
-        state_dicts, variables = super()._get_torch_save_params()
-        renamed = {"temperature.optimizer": "ent_coef_optimizer", "temperature.log_ent_coef": "log_ent_coef"}
-        return [renamed.get(name, name) for name in state_dicts], [renamed.get(name, name) for name in variables]
-
-    def _expected_variable_shapes(self) -> dict[str, tuple[int, ...]]:
-        return {"log_ent_coef": (1,)} if self.temperature.learned else {}
 
     def sac_equivalent(self) -> str | None:
         """None when this model computes SB3's SAC (Shannon entropy, one policy, no OAC, one entropy sample, a

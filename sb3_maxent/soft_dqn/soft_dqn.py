@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 import torch as th
@@ -70,6 +69,7 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
         "its policy is softmax(Q / alpha), so alpha itself sets the entropy. Use a constant (e.g. 0.1) or an "
         "annealed temperature (e.g. 'exp_1_0.01'), or SACD for a learned one."
     )
+    TARGET_UPDATE_UNIT = "env_step"
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": MlpPolicy,
         "CnnPolicy": CnnPolicy,
@@ -138,16 +138,11 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
             supported_action_spaces=None,  # checked in _check_action_space, with a message saying what to use
         )
         self.max_grad_norm = max_grad_norm
-        self._n_calls = 0  # env steps (calls of _on_step), for the target updates, as SB3's DQN counts them
         if _init_setup_model:
             self._setup_model()
 
     def _check_action_space(self, action_space: spaces.Space) -> None:
         check_discrete_action_space(action_space, "SoftDQN", "sb3_maxent.MaxEntSAC")
-
-    def _default_target_entropy(self) -> float:
-        # never used: alpha is not learned (LEARNABLE_TEMPERATURE), and no target is logged
-        return 0.5 * math.log(self.action_space.n)  # type: ignore[attr-defined]
 
     def _setup_model(self) -> None:
         super()._setup_model()
@@ -160,6 +155,7 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
         self._sync_policy_temperature()
 
     def _create_aliases(self) -> None:
+        self.actor = None  # no actor: the Boltzmann policy of the Q-network acts
         self.q_net = self.policy.q_net
         self.q_net_target = self.policy.q_net_target
         # the shared machinery updates "critic_target" from "critic"
@@ -173,15 +169,11 @@ class SoftDQN(MaxEntOffPolicyAlgorithm):
         self.policy.temperature = float(self.temperature.schedule(self._current_progress_remaining))
 
     def _on_step(self) -> None:
-        """Called after each environment step: the Boltzmann policy follows an annealed temperature, and the
-        target network is updated every ``target_update_interval`` env steps, as SB3's DQN does."""
-        self._n_calls += 1
+        """Called after each environment step: the target network's update every ``target_update_interval`` env
+        steps, as SB3's DQN does (the template's, ``TARGET_UPDATE_UNIT = "env_step"``), and the Boltzmann policy
+        follows an annealed temperature."""
+        super()._on_step()
         self._sync_policy_temperature()
-        if self._n_calls % max(self.target_update_interval // self.n_envs, 1) == 0:
-            self._polyak_update_targets()
-
-    def _update_target_networks(self) -> None:
-        """Nothing after a gradient step: SoftDQN follows DQN's convention (:meth:`_on_step`)."""
 
     def _gradient_step(
         self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar
 
-import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
@@ -190,10 +189,6 @@ class SQL(MaxEntOffPolicyAlgorithm):
 
     def _check_action_space(self, action_space: spaces.Space) -> None:
         check_bounded_box_action_space(action_space, "SQL")
-
-    def _default_target_entropy(self) -> float:
-        """``-dim(A)``: never used (the temperature is never learned, and no target is logged)."""
-        return -float(np.prod(self.action_space.shape))  # type: ignore[arg-type]
 
     def _gradient_step(
         self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor, discounts: th.Tensor | float
