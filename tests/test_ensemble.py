@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 import torch as th
+from helpers import small
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_maxent import SACD, MaxEntSAC, SoftDQN
 
 ENSEMBLES = [(SACD, "CartPole-v1"), (MaxEntSAC, "Pendulum-v1")]
-SMALL = dict(buffer_size=1000, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 
 
 class RecordMembers(BaseCallback):
@@ -34,7 +34,8 @@ def _actor_params(model):
 def test_one_member_per_episode_seeded(model_class, env_id):
     def run():
         env = make_vec_env(env_id, n_envs=2, seed=0)
-        kwargs = dict(SMALL, learning_starts=10_000)  # acting only: no gradient steps needed to test the draws
+        # acting only: no gradient steps needed to test the draws
+        kwargs = small(buffer_size=1000, learning_starts=10_000)
         model = model_class("MlpPolicy", env, n_policies=3, seed=0, **kwargs)
         callback = RecordMembers()
         model.learn(1200 if env_id == "CartPole-v1" else 4000, callback=callback)
@@ -52,7 +53,7 @@ def test_one_member_per_episode_seeded(model_class, env_id):
 
 @pytest.mark.parametrize("model_class, env_id", ENSEMBLES)
 def test_collection_acts_with_the_episodes_member(model_class, env_id):
-    model = model_class("MlpPolicy", env_id, n_policies=3, seed=0, **SMALL)
+    model = model_class("MlpPolicy", env_id, n_policies=3, seed=0, **small(buffer_size=1000))
     observations = np.stack([model.observation_space.sample() for _ in range(1)])
     model._episode_members = np.array([2])
     model._collecting = True
@@ -70,7 +71,7 @@ def test_collection_acts_with_the_episodes_member(model_class, env_id):
 
 @pytest.mark.parametrize("model_class, env_id", ENSEMBLES)
 def test_every_member_is_trained(model_class, env_id):
-    model = model_class("MlpPolicy", env_id, n_policies=3, seed=0, **SMALL)
+    model = model_class("MlpPolicy", env_id, n_policies=3, seed=0, **small(buffer_size=1000))
     before = _actor_params(model)
     assert all(not th.equal(before[0], other) for other in before[1:])  # independent initialisations
     model.learn(150)
@@ -84,7 +85,7 @@ def test_every_member_is_trained(model_class, env_id):
 
 @pytest.mark.parametrize("model_class, env_id", ENSEMBLES)
 def test_predict_rules(model_class, env_id):
-    model = model_class("MlpPolicy", env_id, n_policies=3, seed=0, **SMALL)
+    model = model_class("MlpPolicy", env_id, n_policies=3, seed=0, **small(buffer_size=1000))
     model.learn(150)
     observations = np.stack([model.observation_space.sample() for _ in range(64)])
     obs = model.policy.obs_to_tensor(observations)[0]
@@ -117,7 +118,7 @@ def test_predict_rules(model_class, env_id):
 
 @pytest.mark.parametrize("model_class, env_id", ENSEMBLES)
 def test_save_load_keeps_all_members(model_class, env_id, tmp_path):
-    model = model_class("MlpPolicy", env_id, n_policies=3, seed=0, **SMALL)
+    model = model_class("MlpPolicy", env_id, n_policies=3, seed=0, **small(buffer_size=1000))
     model.learn(150)
     model.save(tmp_path / "ensemble.zip")
     loaded = model_class.load(tmp_path / "ensemble.zip", env=make_vec_env(env_id, n_envs=1))
@@ -137,7 +138,7 @@ def test_save_load_keeps_all_members(model_class, env_id, tmp_path):
 
 
 def test_single_policy_is_unchanged():
-    model = SACD("MlpPolicy", "CartPole-v1", seed=0, **SMALL)
+    model = SACD("MlpPolicy", "CartPole-v1", seed=0, **small(buffer_size=1000))
     assert model.actors == [model.actor]
     assert not hasattr(model.policy, "extra_actors")
     assert "policy.extra_actors.0.optimizer" not in model._get_torch_save_params()[0]

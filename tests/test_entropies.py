@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
+from helpers import small
 
 from sb3_maxent import SACD, MaxEntSAC
 from sb3_maxent.common.entropies import (
@@ -100,14 +101,11 @@ def test_bad_measures():
         MaxEntSAC("MlpPolicy", "Pendulum-v1", entropy="renyi")
 
 
-SMALL = dict(buffer_size=300, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
-
-
 @pytest.mark.parametrize(
     "kwargs", [dict(entropy="tsallis", entropic_index=2.0), dict(entropy="renyi", order=0.5), dict(entropy="renyi")]
 )
 def test_sacd_with_each_measure(kwargs):
-    model = SACD("MlpPolicy", "CartPole-v1", seed=0, **SMALL, **kwargs)
+    model = SACD("MlpPolicy", "CartPole-v1", seed=0, **small(buffer_size=300), **kwargs)
     measure = model.entropy_measure
     # auto target: ratio * the measure's value for the uniform policy
     assert model.temperature.target_entropy(1.0) == pytest.approx(0.5 * measure.max_categorical(2))
@@ -121,7 +119,7 @@ def test_sacd_with_each_measure(kwargs):
     [dict(entropy="tsallis", entropic_index=1.5), dict(entropy="renyi", order=2.0, n_entropy_samples=4)],
 )
 def test_maxent_sac_with_each_measure(kwargs, tmp_path):
-    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", seed=0, **SMALL, **kwargs)
+    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", seed=0, **small(buffer_size=300), **kwargs)
     std = math.sqrt(math.exp(-2) / (2 * math.pi * math.e))  # the Gaussian with Shannon entropy -1
     assert model.temperature.target_entropy(1.0) == pytest.approx(gaussian_entropy(std, 1, model.entropy_measure))
     model.learn(150)
@@ -199,7 +197,7 @@ def test_tsallis_bounds_are_the_authors_and_are_counted():
 
 
 def test_squashed_log_prob_per_dimension_sums_to_sb3s():
-    model = MaxEntSAC("MlpPolicy", OneStepBox(5), seed=0, **SMALL)
+    model = MaxEntSAC("MlpPolicy", OneStepBox(5), seed=0, **small(buffer_size=300))
     observations = th.ones(8, 1)
     actions, log_prob = model.actor.action_log_prob(observations)
     per_dim = squashed_log_prob_per_dimension(model.actor, actions)

@@ -6,13 +6,13 @@ import sys
 
 import pytest
 import torch as th
+from helpers import tiny
 
 from sb3_maxent import DSPG, SACD, SQL, MaxEntSAC, SoftDQN
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm, log_means
 
 th.set_num_threads(1)
 
-SMALL = dict(learning_starts=32, batch_size=8, buffer_size=500, policy_kwargs=dict(net_arch=[8]))
 MODELS = [
     (MaxEntSAC, "Pendulum-v1", {}),
     (MaxEntSAC, "Pendulum-v1", dict(entropy="tsallis", entropic_index=2.0)),
@@ -60,7 +60,7 @@ class _HostReads:
 @pytest.mark.parametrize("model_class, env_id, kwargs", MODELS)
 def test_the_update_loop_reads_nothing_back_per_gradient_step(model_class, env_id, kwargs, monkeypatch):
     """train() reads its logs once: the host reads of 1 and of 12 gradient steps are the same number."""
-    model = model_class("MlpPolicy", env_id, seed=0, **SMALL, **kwargs)
+    model = model_class("MlpPolicy", env_id, seed=0, **tiny(buffer_size=500, learning_starts=32), **kwargs)
     model.learn(40)  # a filled buffer, and the lazy first-step work done
     reads = _HostReads(monkeypatch)
     counts = []
@@ -90,7 +90,7 @@ def test_the_template_is_split_along_its_seams():
 def test_distribution_checks_are_off_in_train_only():
     """train() skips torch.distributions' argument checks (host syncs); acting keeps them, so NaN weights still
     raise at the next action instead of acting silently."""
-    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", seed=0, **SMALL)
+    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", seed=0, **tiny(buffer_size=500, learning_starts=32))
     model.learn(40)
     seen = []
     original = model._gradient_step

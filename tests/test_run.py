@@ -6,6 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium import spaces
+from helpers import small
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import FakeImageEnv, SimpleMultiObsEnv
 
@@ -24,7 +25,6 @@ ALL_MODELS = [
     pytest.param(SQL, "Pendulum-v1", {}, id="sql"),
 ]
 LEARNED_TEMPERATURE = [SACD]  # SoftDQN refuses ent_coef="auto" (tests/test_soft_dqn.py)
-SMALL = dict(buffer_size=250, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 
 
 TEMPERATURE_MODES = [
@@ -47,7 +47,7 @@ TEMPERATURE_MODES = [
     ],
 )
 def test_temperature_modes(model_class, ent_coef, low, high):
-    model = model_class("MlpPolicy", "CartPole-v1", ent_coef=ent_coef, seed=0, **SMALL)
+    model = model_class("MlpPolicy", "CartPole-v1", ent_coef=ent_coef, seed=0, **small(buffer_size=250))
     model.learn(200)
     # train() runs last in each iteration of learn(), so its values are still in the logger
     values = model.logger.name_to_value
@@ -61,7 +61,7 @@ def test_temperature_modes(model_class, ent_coef, low, high):
 
 @pytest.mark.parametrize("model_class", MODEL_LIST)
 def test_annealed_alpha_reaches_end_value(model_class):
-    model = model_class("MlpPolicy", "CartPole-v1", ent_coef="lin_0.5_0.1_0.5", seed=0, **SMALL)
+    model = model_class("MlpPolicy", "CartPole-v1", ent_coef="lin_0.5_0.1_0.5", seed=0, **small(buffer_size=250))
     model.learn(400)
     assert model.temperature.value(model._current_progress_remaining).item() == pytest.approx(0.1)
     assert model.logger.name_to_value["train/ent_coef"] == pytest.approx(0.1)
@@ -85,7 +85,7 @@ def test_annealed_alpha_reaches_end_value(model_class):
     ],
 )
 def test_policies(model_class, policy, env_fn, policy_kwargs):
-    model = model_class(policy, env_fn(), **dict(SMALL, policy_kwargs=policy_kwargs))
+    model = model_class(policy, env_fn(), **small(buffer_size=250, policy_kwargs=policy_kwargs))
     model.learn(120)
     obs, _ = env_fn().reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
@@ -105,7 +105,7 @@ def test_policies(model_class, policy, env_fn, policy_kwargs):
 def test_loop_options(model_class, env_id, extra, options):
     if extra and ("n_steps" in options or "replay_buffer_kwargs" in options):
         pytest.skip("ERE replay refuses n_steps and takes its own buffer kwargs (tests/test_buffers.py)")
-    model = model_class("MlpPolicy", env_id, **dict(SMALL, **extra, **options))
+    model = model_class("MlpPolicy", env_id, **small(buffer_size=250, **extra, **options))
     model.learn(200)
     assert model._n_updates > 0
 
@@ -113,7 +113,7 @@ def test_loop_options(model_class, env_id, extra, options):
 @pytest.mark.parametrize("model_class, env_id, extra", ALL_MODELS)
 def test_vectorized_envs(model_class, env_id, extra):
     env = make_vec_env(env_id, n_envs=4, seed=0)
-    model = model_class("MlpPolicy", env, **SMALL, **extra)
+    model = model_class("MlpPolicy", env, **small(buffer_size=250), **extra)
     model.learn(200)
     assert model.num_timesteps >= 200
     assert model.replay_buffer.size() * 4 >= 200
@@ -125,7 +125,7 @@ def test_vectorized_envs(model_class, env_id, extra):
 def test_timeouts_are_truncations(model_class, env_id, extra):
     # a 5-step time limit, no termination: stored dones stay 1 but sampled dones (termination only) are 0
     env = gym.wrappers.TimeLimit(gym.make(env_id).unwrapped, max_episode_steps=5)
-    model = model_class("MlpPolicy", env, **dict(SMALL, learning_starts=1000), **extra)
+    model = model_class("MlpPolicy", env, **small(buffer_size=250, learning_starts=1000), **extra)
     model.learn(60)
     buffer = model.replay_buffer
     truncated = (buffer.timeouts[: buffer.pos] == 1).flatten()
@@ -188,7 +188,7 @@ def test_bad_arguments(model_class, kwargs, message):
 def test_callbacks_progress_bar_and_tensorboard(model_class, env_id, extra, tmp_path):
     from stable_baselines3.common.callbacks import CheckpointCallback
 
-    model = model_class("MlpPolicy", env_id, tensorboard_log=str(tmp_path), **SMALL, **extra)
+    model = model_class("MlpPolicy", env_id, tensorboard_log=str(tmp_path), **small(buffer_size=250), **extra)
     model.learn(120, callback=CheckpointCallback(60, str(tmp_path / "ckpt")), progress_bar=True)
     assert len(list((tmp_path / "ckpt").glob("*.zip"))) == 2
     events = list(tmp_path.glob(f"{model_class.__name__}_1/events.out.tfevents.*"))

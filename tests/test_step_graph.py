@@ -10,6 +10,7 @@ import warnings
 import gymnasium as gym
 import pytest
 import torch as th
+from helpers import tiny
 from torch.utils._python_dispatch import TorchDispatchMode
 
 from sb3_maxent import DSPG, SACD, SQL, MaxEntSAC, SoftDQN
@@ -18,7 +19,6 @@ from sb3_maxent.common.buffers import PrioritizedReplayBuffer
 
 th.set_num_threads(1)
 
-SMALL = dict(learning_starts=32, batch_size=8, buffer_size=500, policy_kwargs=dict(net_arch=[8]))
 MODELS = [
     (MaxEntSAC, "Pendulum-v1", {}),
     (MaxEntSAC, "Pendulum-v1", dict(entropy="tsallis", entropic_index=2.0, n_policies=2)),
@@ -36,7 +36,9 @@ IDS.append("soft-dqn")
 def _trained(model_class, env_id, kwargs, cuda_graph, calls=3):
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="cuda_graph=True on device cpu")
-        model = model_class("MlpPolicy", env_id, seed=0, cuda_graph=cuda_graph, **SMALL, **kwargs)
+        model = model_class(
+            "MlpPolicy", env_id, seed=0, cuda_graph=cuda_graph, **tiny(buffer_size=500, learning_starts=32, **kwargs)
+        )
         model.learn(40)
         th.manual_seed(1)
         for _ in range(calls):
@@ -184,8 +186,9 @@ def test_what_a_graph_cannot_replay_is_refused():
         MaxEntSAC("MlpPolicy", "Pendulum-v1", cuda_graph=True, replay_buffer_class=PrioritizedReplayBuffer)
     with pytest.raises(ValueError, match="gSDE"):
         MaxEntSAC("MlpPolicy", "Pendulum-v1", cuda_graph=True, use_sde=True)
-    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", cuda_graph=True, **{**SMALL, "policy_kwargs": dict(
-        net_arch=[8], optimizer_class=th.optim.SGD)})  # fmt: skip
+    policy_kwargs = dict(net_arch=[8], optimizer_class=th.optim.SGD)
+    settings = tiny(buffer_size=500, learning_starts=32, policy_kwargs=policy_kwargs)
+    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", cuda_graph=True, **settings)
     with pytest.raises(ValueError, match="SGD has none"), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         model.learn(40)
@@ -208,7 +211,14 @@ def test_on_cuda_the_captured_step_replays_what_the_plain_step_computes(model_cl
     generator's offset as the eager step would)."""
     models = []
     for cuda_graph in (False, True):
-        model = model_class("MlpPolicy", env_id, seed=0, device="cuda", cuda_graph=cuda_graph, **SMALL, **kwargs)
+        model = model_class(
+            "MlpPolicy",
+            env_id,
+            seed=0,
+            device="cuda",
+            cuda_graph=cuda_graph,
+            **tiny(buffer_size=500, learning_starts=32, **kwargs),
+        )
         model.learn(40)
         th.manual_seed(1)
         th.cuda.manual_seed(1)
