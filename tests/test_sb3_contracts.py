@@ -124,6 +124,8 @@ def test_sb3_sac_and_maxent_sac_read_each_others_files(tmp_path):
 def test_rl_zoo3_parallel_train_callback_trains_a_maxent_sac():
     from rl_zoo3.callbacks import ParallelTrainCallback
 
+    import sb3_maxent.zoo  # noqa: F401 (the zoo adds the refusal of models that are not SAC to learn's checks)
+
     model = MaxEntSAC("MlpPolicy", "Pendulum-v1", train_freq=(1, "episode"), seed=0, **{**SMALL, "buffer_size": 2000})
     before = {key: value.clone() for key, value in model.policy.state_dict().items()}
     callback = ParallelTrainCallback(gradient_steps=10, sleep_time=0.001)

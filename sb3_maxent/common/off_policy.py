@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import warnings
 from collections import defaultdict
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -45,6 +45,11 @@ from sb3_maxent.common.target_updates import polyak_update_foreach
 from sb3_maxent.common.temperature import Temperature, check_ent_coef
 
 SelfMaxEntAlgorithm = TypeVar("SelfMaxEntAlgorithm", bound="MaxEntOffPolicyAlgorithm")
+
+#: ``check(model, callback)`` functions that :meth:`MaxEntOffPolicyAlgorithm.learn` calls before anything trains, to
+#: refuse a callback the model cannot train with (a ``ValueError`` with the reason). The core registers none; a
+#: layer above it adds its own (``sb3_maxent.zoo``: rl_zoo3's ``ParallelTrainCallback``), so the core knows none.
+LEARN_CHECKS: list[Callable[[Any, MaybeCallback], None]] = []
 
 
 def log_means(logs: dict[str, Sequence[th.Tensor | float]]) -> dict[str, float]:
@@ -432,7 +437,10 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, StepGraphM
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfMaxEntAlgorithm:
-        """SB3's ``learn``; TensorBoard runs are named after the class (``SACD_1``, ``MaxEntSAC_1``, ...)."""
+        """SB3's ``learn``; TensorBoard runs are named after the class (``SACD_1``, ``MaxEntSAC_1``, ...). Each of
+        :data:`LEARN_CHECKS` may refuse ``callback`` first."""
+        for check in LEARN_CHECKS:
+            check(self, callback)
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,

@@ -12,7 +12,7 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.distributions import TanhBijector
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, ReplayBufferSamples, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, ReplayBufferSamples, Schedule
 from stable_baselines3.sac import SAC
 from stable_baselines3.sac.policies import Actor, SACPolicy
 
@@ -244,7 +244,8 @@ class MaxEntSAC(SACAttributesMixin, MaxEntOffPolicyAlgorithm, SAC):
         """None when this model computes SB3's SAC (Shannon entropy, one policy, no OAC, one entropy sample, a
         constant or learned alpha with a constant target, a replay buffer SAC samples the same way); else why not.
 
-        rl_zoo3's ``ParallelTrainCallback`` trains a copy loaded with SB3's ``SAC.load``: it needs this."""
+        rl_zoo3's ``ParallelTrainCallback`` trains a copy loaded with SB3's ``SAC.load``: the zoo refuses it for a
+        model that is not SAC (:mod:`sb3_maxent.zoo.parallel_training`)."""
         from sb3_maxent.common.buffers import PrioritizedReplayBuffer
 
         reasons = []
@@ -265,34 +266,6 @@ class MaxEntSAC(SACAttributesMixin, MaxEntOffPolicyAlgorithm, SAC):
         if isinstance(self.replay_buffer, PrioritizedReplayBuffer):
             reasons.append(f"{type(self.replay_buffer).__name__} (SAC reads no importance weights)")
         return "; ".join(reasons) or None
-
-    def learn(self, total_timesteps: int, callback: MaybeCallback = None, *args: Any, **kwargs: Any) -> Any:
-        self._check_parallel_training(callback)
-        return super().learn(total_timesteps, callback, *args, **kwargs)
-
-    def _check_parallel_training(self, callback: MaybeCallback) -> None:
-        """Refuse rl_zoo3's ``ParallelTrainCallback`` unless the model is SB3's SAC (:meth:`sac_equivalent`)."""
-        import sys
-
-        module = sys.modules.get("rl_zoo3.callbacks")  # only if the zoo is in use: the core never imports it
-        parallel = getattr(module, "ParallelTrainCallback", None)
-        if parallel is None:
-            return
-        stack = [callback]
-        while stack:
-            item = stack.pop()
-            if isinstance(item, (list, tuple)):
-                stack.extend(item)
-            elif hasattr(item, "callbacks") and isinstance(item.callbacks, list):
-                stack.extend(item.callbacks)
-            elif isinstance(item, parallel):
-                reason = self.sac_equivalent()
-                if reason is not None:
-                    raise ValueError(
-                        "rl_zoo3's ParallelTrainCallback trains a copy of the model loaded with SB3's SAC.load, "
-                        f"which would drop what makes this model differ from SAC ({reason}). Use it with a "
-                        "MaxEntSAC that is SAC (Shannon, one policy, constant or learned alpha), or train without it."
-                    )
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_entropy_clamped"]

@@ -15,12 +15,17 @@ __all__ = ["ALGO_CLASSES", "algo_class", "register"]
 
 
 def register() -> None:
-    """Add every zoo key to ``rl_zoo3.ALGOS``, ``HYPERPARAMS_SAMPLER`` and ``HYPERPARAMS_CONVERTER`` (idempotent)."""
+    """Add every zoo key to ``rl_zoo3.ALGOS``, ``HYPERPARAMS_SAMPLER`` and ``HYPERPARAMS_CONVERTER``, and the refusal
+    of ``ParallelTrainCallback`` for models that are not SAC to the core's ``LEARN_CHECKS`` (idempotent)."""
     from rl_zoo3 import hyperparams_opt, utils
 
+    from sb3_maxent.common.off_policy import LEARN_CHECKS
+    from sb3_maxent.zoo.parallel_training import refuse_parallel_training
     from sb3_maxent.zoo.samplers import CONVERTERS, SAMPLERS
 
     for key in ALGO_CLASSES:
         utils.ALGOS[key] = algo_class(key)
         hyperparams_opt.HYPERPARAMS_SAMPLER[key] = SAMPLERS[key]
         hyperparams_opt.HYPERPARAMS_CONVERTER[key] = CONVERTERS[key]
+    if refuse_parallel_training not in LEARN_CHECKS:
+        LEARN_CHECKS.append(refuse_parallel_training)
