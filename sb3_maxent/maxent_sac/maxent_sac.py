@@ -292,13 +292,13 @@ class MaxEntSAC(SACAttributesMixin, MaxEntOffPolicyAlgorithm, SAC):
     ) -> tuple[np.ndarray, np.ndarray]:
         """Collection actions after the warm-up: OAC's exploration policy when ``exploration="oac"``, else a
         sample of the policy drawn directly from the actor (:meth:`_collection_sample`) where SB3's ``predict``
-        would only add bookkeeping (one actor, array observations, no gSDE)."""
+        would only add bookkeeping (one actor, array observations; with or without gSDE)."""
         if self.num_timesteps < learning_starts:
             return super()._sample_action(learning_starts, action_noise, n_envs)
         if self.exploration == "oac":
             observations, _ = self.policy.obs_to_tensor(self._last_obs)
             scaled_action = self._oac_actions(observations).cpu().numpy()  # tanh output: already in [-1, 1]
-        elif self.use_sde or self.n_policies > 1 or not isinstance(self._last_obs, np.ndarray):
+        elif self.n_policies > 1 or not isinstance(self._last_obs, np.ndarray):
             return super()._sample_action(learning_starts, action_noise, n_envs)
         else:
             # SB3 stores scale(unscale(a)): the same float round trip keeps the stored actions bit for bit SB3's;
@@ -312,16 +312,25 @@ class MaxEntSAC(SACAttributesMixin, MaxEntOffPolicyAlgorithm, SAC):
         return self.policy.unscale_action(scaled_action), scaled_action
 
     def _collection_sample(self, observation: np.ndarray) -> np.ndarray:
-        """``tanh(mu + sigma * eps)``, ``eps ~ N(0, I)``: a sample of the squashed Gaussian policy, in [-1, 1].
+        """A sample of the squashed policy, in [-1, 1]: ``tanh(mu + sigma * eps)``, ``eps ~ N(0, I)``, or with gSDE
+        ``tanh(mu + z @ E)``, z the actor's latent features and E the exploration matrix drawn at the last
+        ``reset_noise`` (Raffin et al. 2022; SB3's ``StateDependentNoiseDistribution.sample``, which draws nothing).
 
-        The distribution SB3's ``predict(deterministic=False)`` samples, without building a
-        ``torch.distributions`` object, re-checking the observation and converting the action twice per step.
+        What SB3's ``predict(deterministic=False)`` samples, with the same operations and random draws, without
+        building a distribution (with gSDE its variance, an extra product), re-checking the observation and
+        converting the action twice per step.
         """
         self.policy.set_training_mode(False)
         observations = th.as_tensor(observation, device=self.device)
         with th.no_grad():
-            mean, log_std, _ = self.actor.get_action_dist_params(observations)
-            actions = th.tanh(mean + log_std.exp() * th.randn_like(mean))
+            mean, log_std, kwargs = self.actor.get_action_dist_params(observations)
+            if self.use_sde:
+                distribution = self.actor.action_dist
+                actions = mean + distribution.get_noise(kwargs["latent_sde"])
+                if distribution.bijector is not None:  # SAC's actor squashes (squash_output=True)
+                    actions = distribution.bijector.forward(actions)
+            else:
+                actions = th.tanh(mean + log_std.exp() * th.randn_like(mean))
         return actions.cpu().numpy()
 
     def _q_values(
