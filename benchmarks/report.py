@@ -1,4 +1,5 @@
-"""The benchmark's results page, built from the runner's CSVs with rliable (Agarwal et al. 2021).
+"""The benchmark's results page, built from the runner's CSVs with rliable (Agarwal et al. 2021): its tables, text
+and figures; the statistics are :mod:`benchmarks.aggregation`'s.
 
     python -m benchmarks.report                      # docs/results/benchmark.md and its figures
     python -m benchmarks.report --random-scores      # measure the random policy's return per task (once)
@@ -38,10 +39,10 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import yaml
 
+from benchmarks import aggregation
 from benchmarks.suites import (
     PUBLISHED,
     PUBLISHED_SOURCE,
@@ -53,210 +54,15 @@ from benchmarks.suites import (
     variant_names,
 )
 from sb3_maxent import DSPG, SQL, EREReplayBuffer, MaxEntSAC, PrioritizedReplayBuffer
-from sb3_maxent.envs import register_env_package
 
-RANDOM_SCORES = RESULTS_DIR / "random_scores.csv"
 PAGE = Path("docs/results/benchmark.md")
 #: suites reported on a page of their own (``zoo``: ``python -m benchmarks.zoo_report``)
 OWN_PAGES = frozenset({"zoo"})
 FIGURES = Path("docs/_static/benchmark")
-BOOTSTRAP_REPS = 2000
-#: the bootstrap's seed: the page is the same each time it is built from the same CSVs
-BOOTSTRAP_SEED = 0
-
-
-def _rng() -> np.random.RandomState:
-    """A fresh generator for one bootstrap, and numpy's global one reseeded.
-
-    rliable's ``StratifiedBootstrap.update_indices`` draws its resamples from ``np.random`` and ignores the
-    ``random_state`` it is given (rliable 1.2), so without the reseed one set of runs got a different interval
-    on each table it appears in.
-    """
-    np.random.seed(BOOTSTRAP_SEED)
-    return np.random.RandomState(BOOTSTRAP_SEED)
-
-
-#: What a run logs beside its return (issue 18), the CSV's column -> its name on the page: the critics' mean Q and
-#: mean target, the policy's entropy beside its target (where the coefficient is learned), and the entropy coefficient.
-DIAGNOSTICS = {
-    "q_mean": "mean Q",
-    "target_q_mean": "mean target Q",
-    "entropy": "entropy",
-    "target_entropy": "target entropy",
-    "ent_coef": "ent_coef",
-}
-
-
-def _number(text: str | None) -> float | None:
-    """A CSV cell as a number; None where the run logs no such value (an empty cell, or a column older CSVs lack)."""
-    return float(text) if text not in (None, "") else None
-
-
-def read_runs(out: Path) -> list[dict[str, Any]]:
-    """Every finished run under ``out``: its identity, learning curve and speed."""
-    runs = []
-    for path in sorted(out.glob("*/*/seed*_*.csv")):
-        with open(path, newline="") as file:
-            rows = list(csv.DictReader(file))
-        if not rows:
-            continue
-        first, last = rows[0], rows[-1]
-        runs.append(
-            {
-                "suite": first["suite"],
-                "variant": first["variant"],
-                "env_id": first["env_id"],
-                "seed": int(first["seed"]),
-                "n_timesteps": int(first["n_timesteps"]),
-                "steps": [int(r["step"]) for r in rows],
-                "returns": [float(r["return_mean"]) for r in rows],
-                "final": float(last["return_mean"]),
-                "auc": float(np.mean([float(r["return_mean"]) for r in rows])),
-                "final_std": _number(last.get("return_std")),
-                "speed": float(last["env_steps_per_cpu_second"]),
-                "cpu": _cpu_of(rows),
-                "diagnostics": {key: _number(last.get(key)) for key in DIAGNOSTICS},
-                # resumes from a checkpoint; a CSV older than the runner's checkpoints has no such column
-                "resumed": max(int(r.get("resumed") or 0) for r in rows),
-                "resumed_logged": "resumed" in first,
-            }
-        )
-    return runs
-
-
-def measure_random_scores(env_ids: list[str], episodes: int = 100, seed: int = 0) -> dict[str, float]:
-    """Mean return of the uniform random policy over ``episodes`` episodes per task."""
-    scores = {}
-    for env_id in env_ids:
-        register_env_package(env_id)
-        env = gym.make(env_id)
-        env.action_space.seed(seed)
-        returns = []
-        for episode in range(episodes):
-            env.reset(seed=seed + episode)
-            total, done = 0.0, False
-            while not done:
-                _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
-                total += float(reward)
-                done = terminated or truncated
-            returns.append(total)
-        scores[env_id] = float(np.mean(returns))
-        print(f"{env_id}: random policy {scores[env_id]:.2f} over {episodes} episodes", flush=True)
-    return scores
-
-
-def read_random_scores(path: Path = RANDOM_SCORES) -> dict[str, float]:
-    if not path.exists():
-        raise SystemExit(f"{path} is missing: run `python -m benchmarks.report --random-scores` once")
-    with open(path, newline="") as file:
-        return {row["env_id"]: float(row["random_return"]) for row in csv.DictReader(file)}
-
-
-def normalise(value: float, env_id: str, suite: Suite, random_scores: dict[str, float]) -> float:
-    """``(value - random) / (reference - random)``: the suite's published random score where it has one (Atari's
-    human-normalised score), else the measured one."""
-    low = suite.random[env_id] if env_id in suite.random else random_scores[env_id]
-    return (value - low) / (suite.reference[env_id] - low)
-
-
-def paired_matrix(
-    runs: list[dict[str, Any]],
-    suite: Suite,
-    names: list[str],
-    random_scores: dict[str, float],
-    key: str = "final",
-    only: list[str] | None = None,
-) -> tuple[dict[str, np.ndarray], list[str], list[int]]:
-    """Normalised scores (seeds x tasks) per variant, on the tasks (of ``only``, when given) and seeds every variant
-    has finished."""
-    done = defaultdict(dict)
-    for run in runs:
-        done[(run["variant"], run["env_id"])][run["seed"]] = run[key]
-    tasks = [t for t in suite.tasks if all(done.get((n, t)) for n in names) and (only is None or t in only)]
-    seeds = sorted(set.intersection(*(set(done[(n, t)]) for n in names for t in tasks))) if tasks else []
-    tasks = [t for t in tasks if seeds]
-    matrices = {
-        name: np.array([[normalise(done[(name, t)][s], t, suite, random_scores) for t in tasks] for s in seeds])
-        for name in names
-    }
-    return matrices, tasks, seeds
-
-
-def seeds_by_run(runs: list[dict[str, Any]]) -> defaultdict[tuple[str, str], set[int]]:
-    """The seeds finished per (variant, task); an empty set where there is none."""
-    seeds = defaultdict(set)
-    for r in runs:
-        seeds[(r["variant"], r["env_id"])].add(r["seed"])
-    return seeds
-
-
-def wider_tasks(runs: list[dict[str, Any]], names: list[str], tasks: list[str], seeds: list[int]) -> list[str]:
-    """Of the paired ``tasks``, those on which every variant of ``names`` has more seeds than the ``seeds`` that all
-    tasks share (the discrete suite plans 5 seeds on CartPole and Acrobot, 3 on LunarLander): the ones with the
-    most. A stratified bootstrap needs as many runs on every task, so these are aggregated apart at all their seeds
-    rather than cut to the shorter tasks' seeds; empty when every task has as many."""
-    have = seeds_by_run(runs)
-    common = {t: set.intersection(*(have[(n, t)] for n in names)) for t in tasks}
-    most = max((len(s) for s in common.values()), default=0)
-    return [t for t in tasks if len(common[t]) == most] if most > len(seeds) else []
-
-
-def runs_of(runs: list[dict[str, Any]], suite_name: str) -> list[dict[str, Any]]:
-    """The suite's runs: its own, and those of its borrowed variants that the lending suite made on this suite's tasks
-    at its budgets (relabelled)."""
-    suite = SUITES[suite_name]
-    own = [r for r in runs if r["suite"] == suite_name]
-    lent = [
-        {**r, "suite": suite_name}
-        for r in runs
-        if r["suite"] != suite_name
-        and suite.lender(r["variant"]) == r["suite"]
-        and suite.tasks.get(r["env_id"]) == r["n_timesteps"]
-    ]
-    return own + lent
-
-
-def at_budget(runs: list[dict[str, Any]], suite_name: str) -> list[dict[str, Any]]:
-    """The suite's runs at the budget it plans for their task (a run at another budget is not compared)."""
-    suite = SUITES[suite_name]
-    return [r for r in runs if r["suite"] == suite_name and r["n_timesteps"] == suite.tasks.get(r["env_id"])]
-
-
-def _bootstrap(data: Any, statistic: Any, size: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
-    """``statistic`` of ``data`` (a score matrix, or a pair of them) and its CI of coverage ``size`` (95% unless
-    told): rliable's stratified bootstrap of that one entry, from a reseeded generator (:func:`_rng`). Each entry has
-    a call of its own: in one call, an entry's resamples depend on those drawn before it, so the same runs would read
-    another interval in a table with other variants. The same data read at two sizes are the same resamples, so the
-    wider interval holds the narrower."""
-    from rliable import library as rly
-
-    point, interval = rly.get_interval_estimates(
-        {"x": data}, statistic, reps=BOOTSTRAP_REPS, confidence_interval_size=size, random_state=_rng()
-    )
-    return point["x"], interval["x"]
-
-
-def _ci(values: list[float]) -> tuple[float, float, float]:
-    """Mean and its 95% percentile-bootstrap interval over seeds (rliable's bootstrap on one task)."""
-    from rliable import metrics
-
-    scores = np.asarray(values, dtype=float).reshape(-1, 1)
-    if len(values) < 2:
-        return float(scores.mean()), float("nan"), float("nan")
-    point, interval = _bootstrap(scores, metrics.aggregate_mean)
-    low, high = np.ravel(interval)
-    return float(np.ravel(point)[0]), float(low), float(high)
 
 
 def _fmt(mean: float, low: float, high: float) -> str:
     return f"{mean:.1f}" if np.isnan(low) else f"{mean:.1f} [{low:.1f}, {high:.1f}]"
-
-
-def _cpu_of(rows: list[dict[str, str]]) -> str:
-    """The CPU a run ran on: "" where the run did not record it, and a mark of its own for a run resumed on
-    another kind of CPU, whose env-steps per CPU second compare with no other run's."""
-    cpus = sorted({row.get("cpu") or "" for row in rows})
-    return cpus[0] if len(cpus) == 1 else "several CPUs (" + " + ".join(cpus) + ")"
 
 
 def _by_cpu(runs: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
@@ -353,7 +159,8 @@ def task_tables(runs: list[dict[str, Any]], suite_name: str) -> str:
             if group:
                 rows.append(
                     f"| {name} | {seed_cell(group)} "
-                    f"| {_fmt(*_ci([r['final'] for r in group]))} | {_fmt(*_ci([r['auc'] for r in group]))} "
+                    f"| {_fmt(*aggregation.mean_ci([r['final'] for r in group]))} "
+                    f"| {_fmt(*aggregation.mean_ci([r['auc'] for r in group]))} "
                     f"| {speed_cell(group)} |"
                 )
         note = resumed_note(task_runs, names)
@@ -379,8 +186,12 @@ OWN_SETTINGS: dict[type, tuple[str, ...]] = {
     EREReplayBuffer: ("eta0", "c_min", "period"),
     PrioritizedReplayBuffer: ("alpha", "beta0", "eps"),
 }
+
+
 #: settings read only with an entropy other than Shannon's (the entropy -> its own settings)
 ENTROPY_SETTINGS = {"tsallis": ("entropic_index", "n_entropy_samples"), "renyi": ("order", "n_entropy_samples")}
+
+
 #: what a setting is, beside its value in the settings table
 SETTING_NOTES = {
     "eta0": "annealed linearly to 1 over training",
@@ -504,9 +315,10 @@ def zoo_differences(suite_name: str, algo: str = "sac") -> str:
 
 
 def diagnostics_tables(runs: list[dict[str, Any]], suite_name: str) -> str:
-    """Per task, each variant's :data:`DIAGNOSTICS` at its last evaluation, one value per seed in seed order, so that
-    a run whose Q-values diverge is told from one that explores too little. A variant that logs none of them (DQN
-    and QR-DQN log only their loss) is named under the table; a value it does not log is a dash."""
+    """Per task, each variant's :data:`~benchmarks.aggregation.DIAGNOSTICS` at its last evaluation, one value per
+    seed in seed order, so that a run whose Q-values diverge is told from one that explores too little. A variant
+    that logs none of them (DQN and QR-DQN log only their loss) is named under the table; a value it does not log is
+    a dash."""
     suite = SUITES[suite_name]
     out = []
     for env_id, budget in suite.tasks.items():
@@ -516,12 +328,12 @@ def diagnostics_tables(runs: list[dict[str, Any]], suite_name: str) -> str:
             group = sorted((r for r in task_runs if r["variant"] == name), key=lambda r: r["seed"])
             if not group:
                 continue
-            if all(r["diagnostics"][key] is None for r in group for key in DIAGNOSTICS):
+            if all(r["diagnostics"][key] is None for r in group for key in aggregation.DIAGNOSTICS):
                 silent.append(name)
                 continue
             cells = [
                 ", ".join("—" if r["diagnostics"][key] is None else f"{r['diagnostics'][key]:.4g}" for r in group)
-                for key in DIAGNOSTICS
+                for key in aggregation.DIAGNOSTICS
             ]
             rows.append(f"| {name} | {', '.join(str(r['seed']) for r in group)} | " + " | ".join(cells) + " |")
         if not rows:
@@ -529,8 +341,8 @@ def diagnostics_tables(runs: list[dict[str, Any]], suite_name: str) -> str:
         text = [
             f"**{env_id}** ({budget // 1000}k steps)",
             "",
-            "| variant | seeds | " + " | ".join(DIAGNOSTICS.values()) + " |",
-            "|---|---|" + "---|" * len(DIAGNOSTICS),
+            "| variant | seeds | " + " | ".join(aggregation.DIAGNOSTICS.values()) + " |",
+            "|---|---|" + "---|" * len(aggregation.DIAGNOSTICS),
             *rows,
         ]
         if silent:
@@ -563,18 +375,18 @@ def aggregate(
     """IQM and optimality gap with 95% stratified bootstrap CIs, and P(variant > baseline), as markdown.
 
     Over ``names`` (default: every variant with runs), paired on the tasks and seeds that all of them finished;
-    then, where two or more tasks have more seeds than all share (:func:`wider_tasks`), on those tasks at all their
-    seeds (one such task is only named: its own table shows it);
-    then, where some variants lack a task or seeds that the baseline has (:func:`variants_with_every_run`), the
-    others on every run of the baseline.
+    then, where two or more tasks have more seeds than all share (:func:`~benchmarks.aggregation.wider_tasks`), on
+    those tasks at all their seeds (one such task is only named: its own table shows it);
+    then, where some variants lack a task or seeds that the baseline has
+    (:func:`~benchmarks.aggregation.variants_with_every_run`), the others on every run of the baseline.
     """
     suite = SUITES[suite_name]
     present = {r["variant"] for r in runs if r["suite"] == suite_name}
     names = [n for n in variant_names(suite, None) if n in present and (names is None or n in names)]
     if suite.baseline not in names or len(names) < 2:
         return "Not enough finished runs for an aggregate yet.", {}
-    runs = at_budget(runs, suite_name)
-    matrices, tasks, seeds = paired_matrix(runs, suite, names, random_scores)
+    runs = aggregation.at_budget(runs, suite_name)
+    matrices, tasks, seeds = aggregation.paired_matrix(runs, suite, names, random_scores)
     if not tasks:
         return "No task has finished runs of every variant yet.", {}
     table, stats = _aggregate_table(matrices, names, suite.baseline)
@@ -590,12 +402,12 @@ def aggregate(
         "",
         *table,
     ]
-    wider = wider_tasks(runs, names, tasks, seeds)
+    wider = aggregation.wider_tasks(runs, names, tasks, seeds)
     if len(wider) == 1:
         # an aggregate over one task is that task's table again, with intervals from its few seeds alone
         lines += ["", f"Only {wider[0]} has more paired seeds so far; its task table shows them."]
     elif wider:
-        matrices, wide_tasks, wide_seeds = paired_matrix(runs, suite, names, random_scores, only=wider)
+        matrices, wide_tasks, wide_seeds = aggregation.paired_matrix(runs, suite, names, random_scores, only=wider)
         lines += [
             "",
             f"The same on the tasks with more seeds, at all of them: {_pairing(wide_tasks, wide_seeds)}"
@@ -603,9 +415,9 @@ def aggregate(
             "",
             *_aggregate_table(matrices, names, suite.baseline)[0],
         ]
-    complete, lacking = variants_with_every_run(runs, suite, names)
+    complete, lacking = aggregation.variants_with_every_run(runs, suite, names)
     if len(complete) > 1 and lacking:
-        matrices, full_tasks, full_seeds = paired_matrix(runs, suite, complete, random_scores)
+        matrices, full_tasks, full_seeds = aggregation.paired_matrix(runs, suite, complete, random_scores)
         if len(full_tasks) > len(tasks) or len(full_seeds) > len(seeds):
             lines += [
                 "",
@@ -642,45 +454,12 @@ def _few_seeds(seeds: list[int], suite: Suite) -> str:
     )
 
 
-def variants_with_every_run(
-    runs: list[dict[str, Any]], suite: Suite, names: list[str]
-) -> tuple[list[str], dict[str, list[str]]]:
-    """Of ``names``, those with a run at every task and seed the baseline has runs at, and for each of the others
-    what it lacks, in words ("no run on T yet", "seeds 0, 1 of 3 on T so far").
-
-    A variant missing a task, or some of a task's seeds (a run longer than a session on this CPU, not yet made),
-    would narrow the paired aggregate to the tasks and seeds it has, for every variant: :func:`aggregate` adds the
-    aggregate of the others on all the baseline's runs, so that the missing runs hide no finished run."""
-    seeds = seeds_by_run(runs)
-    lacking = {}
-    for name in names:
-        gaps = []
-        for task in suite.tasks:
-            want = seeds[(suite.baseline, task)]
-            have = seeds[(name, task)] & want
-            if have != want:
-                listed = ", ".join(map(str, sorted(have)))
-                gaps.append(f"seeds {listed} of {len(want)} on {task} so far" if have else f"no run on {task} yet")
-        if gaps:
-            lacking[name] = gaps
-    return [n for n in names if n not in lacking], lacking
-
-
 def _aggregate_table(
     matrices: dict[str, np.ndarray], names: list[str], baseline: str
 ) -> tuple[list[str], dict[str, Any]]:
     """The aggregate's markdown table (IQM, optimality gap, P(variant > baseline), rliable's 95% stratified
-    bootstrap CIs) and its statistics, for the figures."""
-    from rliable import metrics
-
-    def iqm_and_gap(scores: np.ndarray) -> np.ndarray:
-        return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_optimality_gap(scores)])
-
-    # each variant and each pair bootstrapped on its own, as the verdicts are (:func:`_bootstrap`)
-    points, intervals = {}, {}
-    for name in names:
-        points[name], intervals[name] = _bootstrap(matrices[name], iqm_and_gap)
-    improvement = {name: _probability(matrices, name, baseline) for name in names if name != baseline}
+    bootstrap CIs, :func:`~benchmarks.aggregation.interval_estimates`) and its statistics, for the figures."""
+    points, intervals, improvement = aggregation.interval_estimates(matrices, names, baseline)
     lines = [
         f"| variant | IQM [95% CI] | optimality gap [95% CI] | P(variant > {baseline}) [95% CI] |",
         "|---|---|---|---|",
@@ -698,8 +477,6 @@ def _aggregate_table(
     return lines, {"matrices": matrices, "points": points, "intervals": intervals, "names": names}
 
 
-#: the family-wise error rate that the Bonferroni-adjusted intervals beside a suite's verdicts keep
-FAMILY_ALPHA = 0.05
 #: an Atari variant whose mean normalised final return is within this of 0 (the random policy's) has, on that game,
 #: learned nothing that its score shows
 NEAR_RANDOM = 0.05
@@ -713,15 +490,16 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
     final return, or the AUC for claims about learning faster). Its interval above 0.5: the variant is ahead;
     below 0.5: behind; across 0.5: not told apart at this budget, which is no test of equivalence. The tasks on which
     it is ahead or behind are those where its mean's 95% CI lies wholly above or below the baseline's. Where some
-    tasks have more seeds than all share (:func:`wider_tasks`), the probability on those tasks at all their seeds
-    follows. Then: the P of each task alone (:func:`per_task_probability`); for a verdict of ahead or behind, the P
-    without the task it leans on most; where no resample could put the interval on one side of 0.5, why
+    tasks have more seeds than all share (:func:`~benchmarks.aggregation.wider_tasks`), the probability on those
+    tasks at all their seeds follows. Then: the P of each task alone
+    (:func:`~benchmarks.aggregation.per_task_probability`); for a verdict of ahead or behind, the P without the task
+    it leans on most; where no resample could put the interval on one side of 0.5, why
     (:func:`_bound_note`); on Atari, what the scores say was learned (:func:`atari_reading`); and, for a suite of
     several verdicts, each one's interval at the Bonferroni-adjusted level ``1 - FAMILY_ALPHA / m``.
     """
     suite = SUITES[suite_name]
     planned = {(t, s) for t in suite.tasks for s in suite.seeds[t]}
-    runs = at_budget(runs, suite_name)
+    runs = aggregation.at_budget(runs, suite_name)
     done: dict[str, set[tuple[str, int]]] = defaultdict(set)
     for run in runs:
         done[run["variant"]].add((run["env_id"], run["seed"]))
@@ -738,38 +516,40 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
             lines.append(f"{head} Verdict pending: {pending}.")
             continue
         key = variant.claim_measure
-        matrices, tasks, seeds = paired_matrix(runs, suite, [name, suite.baseline], random_scores, key=key)
-        prob, (low, high) = _probability(matrices, name, suite.baseline)
+        matrices, tasks, seeds = aggregation.paired_matrix(runs, suite, [name, suite.baseline], random_scores, key=key)
+        prob, (low, high) = aggregation.probability_of_improvement(matrices, name, suite.baseline)
         word = _word(low, high)
         ahead, behind = [], []
         for task in tasks:
-            mine = _ci([r[key] for r in runs if r["variant"] == name and r["env_id"] == task])
-            base = _ci([r[key] for r in runs if r["variant"] == suite.baseline and r["env_id"] == task])
+            mine = aggregation.mean_ci([r[key] for r in runs if r["variant"] == name and r["env_id"] == task])
+            base = aggregation.mean_ci([r[key] for r in runs if r["variant"] == suite.baseline and r["env_id"] == task])
             if mine[1] > base[2]:
                 ahead.append(task)
             elif mine[2] < base[1]:
                 behind.append(task)
         where = f" Ahead on {', '.join(ahead) or 'no task'}; behind on {', '.join(behind) or 'no task'}."
         measure = "AUC" if key == "auc" else "final return"
-        wider = wider_tasks(runs, [name, suite.baseline], tasks, seeds)
+        wider = aggregation.wider_tasks(runs, [name, suite.baseline], tasks, seeds)
         also = ""
         if wider:
-            wide, wide_tasks, wide_seeds = paired_matrix(runs, suite, [name, suite.baseline], random_scores, key, wider)
-            wide_prob, (wide_low, wide_high) = _probability(wide, name, suite.baseline)
+            wide, wide_tasks, wide_seeds = aggregation.paired_matrix(
+                runs, suite, [name, suite.baseline], random_scores, key, wider
+            )
+            wide_prob, (wide_low, wide_high) = aggregation.probability_of_improvement(wide, name, suite.baseline)
             also = (
                 f" On {' and '.join(wide_tasks)} at all their {len(wide_seeds)} seeds it is "
                 f"{_word(wide_low, wide_high)} {suite.baseline}: P = {wide_prob:.2f} [{wide_low:.2f}, {wide_high:.2f}]."
             )
         caveat = " (a test of a difference, not of equivalence)" if word == "not told apart from" else ""
-        per_task = per_task_probability(runs, suite, name, suite.baseline, key, random_scores)
+        per_task = aggregation.per_task_probability(runs, suite, name, suite.baseline, key, random_scores)
         tasks_p = " Per task, P = " + ", ".join(f"{t} {p:.2f}" for t, p in per_task.items()) + "."
         extra = _leaning_note(matrices, tasks, name, suite.baseline, word)
         extra += _bound_note(runs, matrices, tasks, name, suite.baseline, key, word)
         if suite.atari:
             extra += atari_reading(runs, suite, name, random_scores, behind)
         if len(drawn) > 1:
-            level = 1 - FAMILY_ALPHA / len(drawn)
-            _, (adj_low, adj_high) = _probability(matrices, name, suite.baseline, level)
+            level = aggregation.bonferroni_level(len(drawn))
+            _, (adj_low, adj_high) = aggregation.probability_of_improvement(matrices, name, suite.baseline, level)
             extra += (
                 f" Bonferroni-adjusted for the suite's {len(drawn)} verdicts ({100 * level:.4g}% CI): "
                 f"[{adj_low:.2f}, {adj_high:.2f}], {_word(adj_low, adj_high)} {suite.baseline}."
@@ -782,36 +562,16 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
     return "\n".join(lines)
 
 
-def per_task_probability(
-    runs: list[dict[str, Any]], suite: Suite, name: str, baseline: str, key: str, random_scores: dict[str, float]
-) -> dict[str, float]:
-    """P(name > baseline) on each task alone (rliable's probability of improvement on that task's column), at the
-    seeds both have there: which tasks an aggregate verdict rests on."""
-    from rliable import metrics
-
-    out = {}
-    for task in suite.tasks:
-        matrices, tasks, _ = paired_matrix(runs, suite, [name, baseline], random_scores, key=key, only=[task])
-        if tasks:
-            out[task] = float(metrics.probability_of_improvement(matrices[name], matrices[baseline]))
-    return out
-
-
 def _leaning_note(matrices: dict[str, np.ndarray], tasks: list[str], name: str, baseline: str, word: str) -> str:
     """For a verdict of ahead (behind) over two or more tasks, the same P without the task of the highest (lowest)
     P, at the same seeds: whether the verdict rests on that one task."""
-    from rliable import metrics
-
     if word == "not told apart from" or len(tasks) < 2:
         return ""
-    per_task = [
-        float(metrics.probability_of_improvement(matrices[name][:, [i]], matrices[baseline][:, [i]]))
-        for i in range(len(tasks))
-    ]
+    per_task = aggregation.task_probabilities(matrices, name, baseline)
     drop = int(np.argmax(per_task) if word == "ahead of" else np.argmin(per_task))
     keep = [i for i in range(len(tasks)) if i != drop]
     rest = {n: matrices[n][:, keep] for n in (name, baseline)}
-    prob, (low, high) = _probability(rest, name, baseline)
+    prob, (low, high) = aggregation.probability_of_improvement(rest, name, baseline)
     after = _word(low, high)
     text = (
         f" Without {tasks[drop]}, the task of its {'highest' if word == 'ahead of' else 'lowest'} P, it would be "
@@ -819,12 +579,6 @@ def _leaning_note(matrices: dict[str, np.ndarray], tasks: list[str], name: str, 
         f"task{'s' * (len(keep) != 1)}"
     )
     return text + (f", so the verdict rests on {tasks[drop]}." if after != word else ".")
-
-
-def _pair_scores(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Each pair's share of the probability of improvement: 1 where x beats y, 0.5 on a tie, 0 below."""
-    x, y = np.asarray(x)[:, None], np.asarray(y)[None, :]
-    return (x > y) + 0.5 * (x == y)
 
 
 def _bound_note(
@@ -840,7 +594,7 @@ def _bound_note(
     run pairs, so it is at most the mean of each task's best pair (at least that of its worst). A task whose runs
     all tie gives 0.5 in every resample (a tie counts half), one where every run is below every run of the other
     gives 0, and the verdict's interval is then pinned to its side of 0.5 by those tasks, not by evidence of parity."""
-    pairs = [_pair_scores(matrices[name][:, i], matrices[baseline][:, i]) for i in range(len(tasks))]
+    pairs = [aggregation.pair_scores(matrices[name][:, i], matrices[baseline][:, i]) for i in range(len(tasks))]
     ceiling, floor = float(np.mean([p.max() for p in pairs])), float(np.mean([p.min() for p in pairs]))
     if word != "behind" and ceiling <= 0.5:
         side, bound, best = "rise above", ceiling, [p.max() for p in pairs]
@@ -889,7 +643,7 @@ def atari_reading(
         if not mine:
             continue
         finals = [r["final"] for r in mine]
-        score = float(np.mean([normalise(v, task, suite, random_scores) for v in finals]))
+        score = float(np.mean([aggregation.normalise(v, task, suite, random_scores) for v in finals]))
         held = all(r["final_std"] == 0 for r in mine)
         near = abs(score) < NEAR_RANDOM
         tie = base and len({r["final"] for r in mine + base}) == 1
@@ -914,16 +668,6 @@ def atari_reading(
     return head + "; ".join(parts) + "."
 
 
-def _probability(
-    matrices: dict[str, np.ndarray], name: str, baseline: str, size: float = 0.95
-) -> tuple[float, np.ndarray]:
-    """P(name > baseline) and its stratified bootstrap CI (rliable), 95% unless ``size`` says otherwise."""
-    from rliable import metrics
-
-    point, interval = _bootstrap((matrices[name], matrices[baseline]), metrics.probability_of_improvement, size)
-    return float(np.ravel(point)[0]), np.ravel(interval)
-
-
 def _word(low: float, high: float) -> str:
     """The verdict's rule: the CI above 0.5 is ahead, below 0.5 behind, across 0.5 not told apart."""
     return "ahead of" if low > 0.5 else "behind" if high < 0.5 else "not told apart from"
@@ -936,7 +680,6 @@ def aggregate_figures(stats: dict[str, Any], stem: str, folder: Path) -> list[Pa
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from rliable import library as rly
     from rliable import plot_utils
 
     folder.mkdir(parents=True, exist_ok=True)
@@ -954,8 +697,7 @@ def aggregate_figures(stats: dict[str, Any], stem: str, folder: Path) -> list[Pa
         fig.savefig(paths[-1], dpi=80, bbox_inches="tight")
         plt.close(fig)
         thresholds = np.linspace(0.0, 1.5, 61)
-        np.random.seed(BOOTSTRAP_SEED)  # the profile's bootstrap takes no generator
-        distributions, distribution_cis = rly.create_performance_profile(stats["matrices"], thresholds)
+        distributions, distribution_cis = aggregation.performance_profiles(stats["matrices"], thresholds)
         fig, ax = plt.subplots(figsize=(5, 3.2))
         plot_utils.plot_performance_profiles(
             distributions,
@@ -992,59 +734,6 @@ def curve_figure(runs: list[dict[str, Any]], suite_name: str, folder: Path) -> l
 
 #: suites whose page section has the aggregate IQM against env steps (:func:`iqm_curve_figure`)
 IQM_CURVE_SUITES = ("pybullet",)
-
-
-def curve_matrices(
-    runs: list[dict[str, Any]], suite: Suite, names: list[str], random_scores: dict[str, float]
-) -> tuple[dict[str, np.ndarray], list[str], list[int], list[int]]:
-    """Normalised evaluation returns (seeds x tasks x evaluation steps) per variant, on the tasks and seeds every
-    variant of ``names`` has finished (at the suite's budget), at the evaluation steps all those runs share."""
-    runs = [r for r in runs if r["n_timesteps"] == suite.tasks.get(r["env_id"])]
-    _, tasks, seeds = paired_matrix(runs, suite, names, random_scores)
-    curves = {(r["variant"], r["env_id"], r["seed"]): dict(zip(r["steps"], r["returns"], strict=True)) for r in runs}
-    chosen = [curves[(n, t, s)] for n in names for t in tasks for s in seeds]
-    steps = sorted(set.intersection(*(set(c) for c in chosen))) if chosen else []
-    matrices = {
-        name: np.array(
-            [
-                [[normalise(curves[(name, t, s)][step], t, suite, random_scores) for step in steps] for t in tasks]
-                for s in seeds
-            ]
-        )
-        for name in names
-    }
-    return matrices, tasks, seeds, steps
-
-
-def _iqm_per_step(scores: np.ndarray) -> np.ndarray:
-    """rliable's IQM (``metrics.aggregate_iqm``: the 25% trimmed mean over all runs and tasks) at each step."""
-    from scipy.stats import trim_mean
-
-    return trim_mean(scores.reshape(-1, scores.shape[-1]), proportiontocut=0.25, axis=0)
-
-
-def iqm_curves(
-    runs: list[dict[str, Any]], suite_name: str, random_scores: dict[str, float]
-) -> tuple[list[int], dict[str, np.ndarray], dict[str, np.ndarray], list[str], list[int]]:
-    """Each variant's IQM of the normalised score at every evaluation step and its 95% stratified bootstrap CI
-    (rliable's sample-efficiency curve, each variant bootstrapped on its own as the tables are), paired on the tasks
-    and seeds every variant finished; a variant without every run of the baseline is left out."""
-    suite = SUITES[suite_name]
-    runs = at_budget(runs, suite_name)
-    present = {r["variant"] for r in runs}
-    names = [n for n in variant_names(suite, None) if n in present]
-    if suite.baseline not in names:
-        return [], {}, {}, [], []
-    names, _ = variants_with_every_run(runs, suite, names)  # one lacking runs would narrow every curve
-    if len(names) < 2:
-        return [], {}, {}, [], []
-    matrices, tasks, seeds, steps = curve_matrices(runs, suite, names, random_scores)
-    if not tasks or not steps:
-        return [], {}, {}, [], []
-    points, intervals = {}, {}
-    for name in names:
-        points[name], intervals[name] = _bootstrap(matrices[name], _iqm_per_step)
-    return steps, points, intervals, tasks, seeds
 
 
 def iqm_curve_figure(
@@ -1092,8 +781,8 @@ def iqm_curve_section(
     runs: list[dict[str, Any]], suite_name: str, random_scores: dict[str, float], folder: Path
 ) -> list[str]:
     """The page lines of the suite's IQM-against-steps figure (``<suite>_iqm_curve.png``) and its caption."""
-    suite = SUITES[suite_name]
-    steps, points, intervals, tasks, seeds = iqm_curves(runs, suite_name, random_scores)
+    suite, reps = SUITES[suite_name], aggregation.BOOTSTRAP_REPS
+    steps, points, intervals, tasks, seeds = aggregation.iqm_curves(runs, suite_name, random_scores)
     if not steps:
         return []
     path = iqm_curve_figure(steps, points, intervals, suite.baseline, folder / f"{suite_name}_iqm_curve.png")
@@ -1103,7 +792,7 @@ def iqm_curve_section(
         "### Aggregate IQM against env steps",
         "",
         f"At each evaluation step, the IQM of the normalised evaluation return over {_pairing(tasks, seeds)[:-1]}, "
-        f"with its 95% stratified bootstrap CI as a band ({BOOTSTRAP_REPS} resamples, rliable's sample-efficiency "
+        f"with its 95% stratified bootstrap CI as a band ({reps} resamples, rliable's sample-efficiency "
         f"curve); each panel is one variant against {suite.baseline}. 1 is {suite.reference_label}, 0 the random "
         "policy. rliable's bootstrap resamples the runs of each step apart, so the last step's interval is not the "
         f"aggregate table's to the digit (its IQM is). At {steps[-1] // 1000}k steps: "
@@ -1142,14 +831,15 @@ def _drawn_count(runs: list[dict[str, Any]], suite_name: str) -> int:
     suite = SUITES[suite_name]
     planned = {(t, s) for t in suite.tasks for s in suite.seeds[t]}
     done: dict[str, set[tuple[str, int]]] = defaultdict(set)
-    for run in at_budget(runs_of(runs, suite_name), suite_name):
+    for run in aggregation.at_budget(aggregation.runs_of(runs, suite_name), suite_name):
         done[run["variant"]].add((run["env_id"], run["seed"]))
     claimed = [n for n in suite.variants if n != suite.baseline and suite.variants[n].claim]
     return sum(1 for n in claimed if not (planned - done[n]) and not (planned - done[suite.baseline]))
 
 
 def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_path: Path) -> str:
-    runs = read_runs(out)
+    runs = aggregation.read_runs(out)
+    reps, alpha = aggregation.BOOTSTRAP_REPS, aggregation.FAMILY_ALPHA
     sections = [
         "# Benchmark: every variant at 100k steps, with confidence intervals",
         "",
@@ -1167,7 +857,7 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         f"counts its resumes. {resumed_summary(runs)} Checkpoints are not committed, so a run resumes only where its "
         "results folder is kept. "
         "Aggregates: rliable's IQM and optimality gap with 95% stratified bootstrap CIs "
-        f"({BOOTSTRAP_REPS} resamples) and the probability of improvement over the baseline.",
+        f"({reps} resamples) and the probability of improvement over the baseline.",
         "",
         "Random-policy returns: " + ", ".join(f"{k} {v:.1f}" for k, v in random_scores.items()) + ".",
         "",
@@ -1212,7 +902,7 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "e.g. two one-sided tests on the normalised score, which this page does not make). Each verdict is drawn at "
         "95% on its own, without a multiple-comparison correction: beside each verdict of a suite with m > 1 of them "
         f"(the `pybullet` suite has {_drawn_count(runs, 'pybullet')}), its interval at the Bonferroni-adjusted level "
-        f"1 - {FAMILY_ALPHA}/m says whether it stands the correction. Each verdict also gives the P of each task "
+        f"1 - {alpha}/m says whether it stands the correction. Each verdict also gives the P of each task "
         "alone (rliable's probability of improvement on that task, at the seeds both have there), and, for an ahead "
         "or behind over several tasks, the P without the task of its highest (lowest) P, at the same seeds: "
         "whether it rests on one task. Where tasks have different numbers of seeds (the discrete suite), aggregates "
@@ -1228,7 +918,7 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
     for suite_name, suite in SUITES.items():
         if suite_name in OWN_PAGES:
             continue
-        suite_runs = runs_of(runs, suite_name)
+        suite_runs = aggregation.runs_of(runs, suite_name)
         planned = sum(len(suite.seeds[t]) for t in suite.tasks) * len(suite.variants)
         sections += [
             "",
@@ -1281,15 +971,15 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.random_scores:
         env_ids = [env_id for suite in SUITES.values() for env_id in suite.tasks if env_id not in suite.random]
-        scores = measure_random_scores(env_ids)
-        RANDOM_SCORES.parent.mkdir(parents=True, exist_ok=True)
-        with open(RANDOM_SCORES, "w", newline="") as file:
+        scores = aggregation.measure_random_scores(env_ids)
+        aggregation.RANDOM_SCORES.parent.mkdir(parents=True, exist_ok=True)
+        with open(aggregation.RANDOM_SCORES, "w", newline="") as file:
             writer = csv.writer(file)
             writer.writerow(["env_id", "random_return", "episodes", "seed"])
             for env_id, value in scores.items():
                 writer.writerow([env_id, f"{value:.4f}", 100, 0])
         return
-    page(args.out, read_random_scores(), args.figures, args.page)
+    page(args.out, aggregation.read_random_scores(), args.figures, args.page)
     print(args.page)
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch as th
 
-from benchmarks import claims, report, run
+from benchmarks import aggregation, claims, report, run
 from benchmarks.suites import SUITES, Suite, Variant, variant_names
 from sb3_maxent import SACD
 
@@ -108,13 +108,13 @@ def test_the_task_table_says_which_cpus_its_speeds_come_from(tmp_path):
     _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 1, 20_000, [-1200, -150], cpu="EPYC", speed=90)
     _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 2, 20_000, [-1200, -150], cpu="EPYC", speed=110)
     _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 3, 20_000, [-1200, -150], speed=150)
-    text = report.task_tables(report.read_runs(tmp_path), "precision")
+    text = report.task_tables(aggregation.read_runs(tmp_path), "precision")
     assert "Runs: 2 on EPYC; 1 on Xeon; 1 on a CPU not recorded." in text
     # the speed column keeps each kind of CPU apart: no median mixes a slow CPU's runs with a fast one's
     assert "| 150 (CPU not recorded, 1); 100 (EPYC, 2); 200 (Xeon, 1) |" in text
     # a run resumed on another kind of CPU (the CPU is recorded per row): its speed joins no CPU's median
     _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 4, 20_000, [-1200, -150], ["EPYC", "Xeon"], 95)
-    text = report.task_tables(report.read_runs(tmp_path), "precision")
+    text = report.task_tables(aggregation.read_runs(tmp_path), "precision")
     assert "1 on several CPUs (EPYC + Xeon)" in text and "100 (EPYC, 2)" in text
 
 
@@ -127,24 +127,24 @@ def test_the_diagnostics_table_gives_each_seeds_last_logged_values(tmp_path):
         _fake_run(tmp_path, "discrete", "DQN", "CartPole-v1", seed, 50_000, [100, 200])
     _fake_run(tmp_path, "discrete", "SoftDQN", "CartPole-v1", 0, 50_000, [100, 200], entropy=0.0125, ent_coef=0.01)
     # a CSV older than the diagnostics, without their columns: its variant logs none of them
-    old_fields = [f for f in run.FIELDS if f not in report.DIAGNOSTICS]
+    old_fields = [f for f in run.FIELDS if f not in aggregation.DIAGNOSTICS]
     _fake_run(tmp_path, "discrete", "QR-DQN", "CartPole-v1", 0, 50_000, [100, 200], fields=old_fields)
-    text = report.diagnostics_tables(report.read_runs(tmp_path), "discrete")
+    text = report.diagnostics_tables(aggregation.read_runs(tmp_path), "discrete")
     assert "| variant | seeds | mean Q | mean target Q | entropy | target entropy | ent_coef |" in text
     assert "| SACD | 0, 1 | -100.1, 80.5 | -99.62, 81 | 0.6641, 0.3228 | 0.3466, 0.3466 | 0.00044, 0.4221 |" in text
     assert "| SoftDQN | 0 | — | — | 0.0125 | — | 0.01 |" in text
     assert "DQN and QR-DQN log none of them." in text and "| DQN |" not in text
     assert "Acrobot-v1" not in text  # no run there
-    assert report.diagnostics_tables(report.read_runs(tmp_path), "precision") == ""
+    assert report.diagnostics_tables(aggregation.read_runs(tmp_path), "precision") == ""
 
 
 def test_one_set_of_runs_gets_one_interval_wherever_it_is_shown():
     # rliable's stratified bootstrap draws from numpy's global generator, not the one it is given: the same
     # five runs read 662.7 and 660.1 as their lower bound on two tables of one page before the reseed
     finals = [699.5, 812.4, 684.2, 808.8, 622.9]
-    first = report._ci(finals)
+    first = aggregation.mean_ci(finals)
     np.random.random(17)  # whatever ran in between
-    assert report._ci(finals) == first
+    assert aggregation.mean_ci(finals) == first
     assert first[0] == pytest.approx(725.56) and first[1] < first[0] < first[2]
 
 
@@ -152,15 +152,15 @@ def test_report_normalises_pairs_runs_and_aggregates_with_rliable(tmp_path):
     suite = SUITES["discrete"]
     random_scores = {"CartPole-v1": 20.0, "Acrobot-v1": -500.0, "LunarLander-v3": -180.0}
     # hand-computed normalisation: (return - random) / (reference - random)
-    assert report.normalise(260.0, "CartPole-v1", suite, random_scores) == pytest.approx(0.5)
-    assert report.normalise(-76.6, "Acrobot-v1", suite, random_scores) == pytest.approx(1.0)
+    assert aggregation.normalise(260.0, "CartPole-v1", suite, random_scores) == pytest.approx(0.5)
+    assert aggregation.normalise(-76.6, "Acrobot-v1", suite, random_scores) == pytest.approx(1.0)
     for seed in range(5):
         _fake_run(tmp_path, "discrete", "DQN", "CartPole-v1", seed, 50_000, [100, 260])
         _fake_run(tmp_path, "discrete", "SACD", "CartPole-v1", seed, 50_000, [200, 500])
     _fake_run(tmp_path, "discrete", "SACD", "Acrobot-v1", 0, 100_000, [-500, -100])  # DQN has no Acrobot run
-    runs = report.read_runs(tmp_path)
+    runs = aggregation.read_runs(tmp_path)
     assert len(runs) == 11
-    matrices, tasks, seeds = report.paired_matrix(runs, suite, ["DQN", "SACD"], random_scores)
+    matrices, tasks, seeds = aggregation.paired_matrix(runs, suite, ["DQN", "SACD"], random_scores)
     assert tasks == ["CartPole-v1"] and seeds == [0, 1, 2, 3, 4]  # only the paired task
     assert matrices["SACD"].shape == (5, 1) and matrices["SACD"][0, 0] == pytest.approx(1.0)
     text, _ = report.aggregate(runs, "discrete", random_scores)
@@ -183,19 +183,19 @@ def test_verdicts_follow_one_rule_and_wait_for_the_whole_grid(tmp_path):
             _fake_run(tmp_path, "discrete", "SACD", env_id, seed, steps, [low, low + 100 + seed])  # ahead on all
             _fake_run(tmp_path, "discrete", "QR-DQN", env_id, seed, steps, [low, low + 10 + (seed * 7) % 5])
     _fake_run(tmp_path, "discrete", "SoftDQN", "CartPole-v1", 0, 50_000, [20, 500])  # 12 of 13 runs missing
-    text = report.verdicts(report.read_runs(tmp_path), "discrete", random_scores)
+    text = report.verdicts(aggregation.read_runs(tmp_path), "discrete", random_scores)
     sacd = next(line for line in text.splitlines() if line.startswith("- **SACD**"))
     assert "**ahead of** DQN" in sacd and "P(SACD > DQN) = 1.00 [1.00, 1.00]" in sacd
     assert "Ahead on CartPole-v1, Acrobot-v1, LunarLander-v3; behind on no task." in sacd
     # 5 seeds on CartPole and Acrobot, 3 on LunarLander: the 3 tasks at seeds 0-2, then the two at all 5, not cut
     assert "over 3 tasks and 3 seeds" in sacd
     assert "On CartPole-v1 and Acrobot-v1 at all their 5 seeds it is ahead of DQN: P = 1.00 [1.00, 1.00]." in sacd
-    runs = report.read_runs(tmp_path)
+    runs = aggregation.read_runs(tmp_path)
     aggregate, _ = report.aggregate(runs, "discrete", random_scores, ["DQN", "SACD", "QR-DQN"])
     assert "Tasks: CartPole-v1, Acrobot-v1, LunarLander-v3; seeds 0, 1, 2 (3 per task, paired)" in aggregate
     assert "at all of them: CartPole-v1, Acrobot-v1; seeds 0, 1, 2, 3, 4 (5 per task, paired)" in aggregate
     assert aggregate.count("| SACD | ") == 2 and "has more paired seeds" not in aggregate
-    assert report.wider_tasks(runs, ["DQN", "SACD"], ["CartPole-v1", "Acrobot-v1"], [0, 1, 2, 3, 4]) == []
+    assert aggregation.wider_tasks(runs, ["DQN", "SACD"], ["CartPole-v1", "Acrobot-v1"], [0, 1, 2, 3, 4]) == []
     assert "without" not in aggregate  # every variant has every task
     # QR-DQN without LunarLander, then with 2 of its 3 seeds there, narrows the table to the tasks and seeds it has;
     # the others are then shown on every run of DQN: the three tasks at seeds 0-2
@@ -213,8 +213,8 @@ def test_verdicts_follow_one_rule_and_wait_for_the_whole_grid(tmp_path):
     ):
         for seed in seeds:
             _fake_run(tmp_path, "discrete", "QR-DQN", "LunarLander-v3", seed, 200_000, [-180, -170 + (seed * 7) % 5])
-        runs = report.read_runs(tmp_path)
-        assert report.variants_with_every_run(runs, suite, names) == (["DQN", "SACD"], {"QR-DQN": [gap]})
+        runs = aggregation.read_runs(tmp_path)
+        assert aggregation.variants_with_every_run(runs, suite, names) == (["DQN", "SACD"], {"QR-DQN": [gap]})
         aggregate, _ = report.aggregate(runs, "discrete", random_scores, names)
         assert aggregate.startswith(f"Tasks: {pairing}")
         assert (
@@ -236,7 +236,7 @@ def test_verdicts_follow_one_rule_and_wait_for_the_whole_grid(tmp_path):
     both, _ = report._aggregate_table(scores, ["base", "a", "b"], "base")
     alone, _ = report._aggregate_table({k: scores[k] for k in ("base", "b")}, ["base", "b"], "base")
     assert both[-1] == alone[-1] and both[2] == alone[2]
-    point, (low, high) = report._probability(scores, "b", "base")
+    point, (low, high) = aggregation.probability_of_improvement(scores, "b", "base")
     assert both[-1].endswith(f"| {point:.2f} [{low:.2f}, {high:.2f}] |") and low < point < high
     assert "- **SoftDQN**" in text and "Verdict pending: 12 planned runs" in text
     assert "QR-DQN" not in text  # no claim of its own: rl_zoo3's tuned baseline variant
@@ -244,7 +244,7 @@ def test_verdicts_follow_one_rule_and_wait_for_the_whole_grid(tmp_path):
     for seed in range(5):
         _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", seed, 20_000, [-1200, -150 - 10 * seed])
         _fake_run(tmp_path, "precision", "MaxEntSAC bf16", "Pendulum-v1", seed, 20_000, [-1200, -150 - 30 * seed % 50])
-    text = report.verdicts(report.read_runs(tmp_path), "precision", {"Pendulum-v1": -1200.0})
+    text = report.verdicts(aggregation.read_runs(tmp_path), "precision", {"Pendulum-v1": -1200.0})
     assert "**not told apart from** SB3 SAC" in text and "Ahead on no task; behind on no task." in text
 
 
@@ -272,12 +272,12 @@ def test_a_borrowed_variant_runs_once_and_serves_both_suites(tmp_path, monkeypat
     for seed in (0, 1):
         _fake_run(tmp_path, "discrete", "SACD", "CartPole-v1", seed, 50_000, [100, 300])
         _fake_run(tmp_path, "tuning", "SACD tuned", "CartPole-v1", seed, 50_000, [100, 400 + seed])
-    runs = report.read_runs(tmp_path)
-    tuning = report.runs_of(runs, "tuning")
+    runs = aggregation.read_runs(tmp_path)
+    tuning = aggregation.runs_of(runs, "tuning")
     assert (
         sorted((r["variant"], r["suite"]) for r in tuning) == [("SACD", "tuning")] * 2 + [("SACD tuned", "tuning")] * 2
     )
-    assert len(report.runs_of(runs, "discrete")) == 2  # the lender's own
+    assert len(aggregation.runs_of(runs, "discrete")) == 2  # the lender's own
     text, _ = report.aggregate(tuning, "tuning", {"CartPole-v1": 20.0})
     assert "| SACD tuned |" in text and "1.00 [1.00, 1.00]" in text  # ahead on both seeds
     # a borrowed variant must be the lender's at the same settings and budgets
@@ -297,7 +297,7 @@ def test_each_part_is_aggregated_apart_so_a_part_under_way_narrows_no_other(tmp_
     for env_id in ("HalfCheetahBulletEnv-v0", "HopperBulletEnv-v0"):
         for seed in (0, 1, 2):
             _fake_run(tmp_path, "pybullet", "MaxEntSAC bf16", env_id, seed, 100_000, [0, 100 + seed])
-    runs = report.read_runs(tmp_path)
+    runs = aggregation.read_runs(tmp_path)
     groups = report.comparisons(runs, "pybullet")
     assert groups == [(1, ["SB3 SAC", "MaxEntSAC ERE"]), (3, ["SB3 SAC", "MaxEntSAC bf16"])]  # part 2: no run yet
     first, _ = report.aggregate(runs, "pybullet", random_scores, groups[0][1])
@@ -314,7 +314,7 @@ def test_each_part_is_aggregated_apart_so_a_part_under_way_narrows_no_other(tmp_
     ):
         for seed in seeds:
             _fake_run(tmp_path, "pybullet", "SQL", env_id, seed, 100_000, [0, 150 + seed])
-    second, _ = report.aggregate(report.read_runs(tmp_path), "pybullet", random_scores, ["SB3 SAC", "SQL"])
+    second, _ = report.aggregate(aggregation.read_runs(tmp_path), "pybullet", random_scores, ["SB3 SAC", "SQL"])
     wide = next(line for line in second.splitlines() if line.startswith("The same on the tasks with more seeds"))
     assert wide.startswith(
         "The same on the tasks with more seeds, at all of them: HalfCheetahBulletEnv-v0, HopperBulletEnv-v0; seeds 0"
@@ -325,7 +325,9 @@ def test_each_part_is_aggregated_apart_so_a_part_under_way_narrows_no_other(tmp_
     )
     for seed in (0, 1, 2):  # the tuned entry's claim is on the final return; its baseline's (ERE's) is not
         _fake_run(tmp_path, "tuning", "MaxEntSAC ERE tuned", "HalfCheetahBulletEnv-v0", seed, 100_000, [0, 300])
-    tuning, _ = report.aggregate(report.runs_of(report.read_runs(tmp_path), "tuning"), "tuning", random_scores)
+    tuning, _ = report.aggregate(
+        aggregation.runs_of(aggregation.read_runs(tmp_path), "tuning"), "tuning", random_scores
+    )
     assert "| MaxEntSAC ERE tuned |" in tuning and "AUC" not in tuning
     # the same runs serve the two-task precision suite, which borrows both variants: its jobs are the pybullet
     # suite's, and its verdict waits for those two tasks only (2 seeds of each are missing here)
@@ -334,7 +336,7 @@ def test_each_part_is_aggregated_apart_so_a_part_under_way_narrows_no_other(tmp_
     assert len(borrowed_jobs) == 20 and {job.suite for job in borrowed_jobs} == {"pybullet"}
     assert set(borrowed_jobs) <= set(run.plan("pybullet", None, None, None, None))
     assert {job.suite for job in jobs if job.variant == "MaxEntSAC fp32"} == {"precision_pybullet"}  # its own row
-    borrowed = report.runs_of(runs, "precision_pybullet")
+    borrowed = aggregation.runs_of(runs, "precision_pybullet")
     assert len(borrowed) == 12  # SB3 SAC's and bf16's runs on the two tasks; not SB3 SAC's on Walker2D and Ant
     assert "Verdict pending: 8 planned runs" in report.verdicts(borrowed, "precision_pybullet", random_scores)
     # one run short of the verdict: the count and its verb agree
@@ -344,7 +346,7 @@ def test_each_part_is_aggregated_apart_so_a_part_under_way_narrows_no_other(tmp_
     for env_id in ("HalfCheetahBulletEnv-v0", "HopperBulletEnv-v0"):
         for seed in (3, 4):
             _fake_run(tmp_path, "pybullet", "SB3 SAC", env_id, seed, 100_000, [0, 100 + seed])
-    borrowed = report.runs_of(report.read_runs(tmp_path), "precision_pybullet")
+    borrowed = aggregation.runs_of(aggregation.read_runs(tmp_path), "precision_pybullet")
     pending = report.verdicts(borrowed, "precision_pybullet", random_scores)
     assert "Verdict pending: 1 planned run of it and SB3 SAC is not done." in pending
 
@@ -521,7 +523,7 @@ def test_one_task_with_more_seeds_is_named_not_aggregated_alone(tmp_path):
             _fake_run(tmp_path, "discrete", variant, "CartPole-v1", seed, 50_000, [20, 20 + gain + seed])
         for seed in range(3):
             _fake_run(tmp_path, "discrete", variant, "Acrobot-v1", seed, 100_000, [-500, -500 + gain + seed])
-    runs = report.read_runs(tmp_path)
+    runs = aggregation.read_runs(tmp_path)
     text, _ = report.aggregate(runs, "discrete", random_scores)
     assert text.startswith("Tasks: CartPole-v1, Acrobot-v1; seeds 0, 1, 2 (3 per task, paired)")
     assert "Only CartPole-v1 has more paired seeds so far; its task table shows them." in text
@@ -590,7 +592,7 @@ def test_the_atari_suite_runs_the_sacd_papers_setting_against_the_zoos_atari_dqn
         } | {"learning_starts": 20_000}
         assert suite.variants["DQN"].algo_class is DQN
     pong = "PongNoFrameskip-v4"
-    assert report.normalise(-20.7, pong, suite, {}) == 0.0 and report.normalise(14.6, pong, suite, {}) == 1.0
+    assert aggregation.normalise(-20.7, pong, suite, {}) == 0.0 and aggregation.normalise(14.6, pong, suite, {}) == 1.0
     stacked_differently = replace(suite.variants["SACD"], kwargs={}, zoo_entry=("sacd", None))
     with pytest.raises(ValueError, match="AtariWrapper"):
         stacked_differently.hyperparams("CartPole-v1", {}, atari=True)  # CartPole's entry wraps nothing
@@ -600,7 +602,7 @@ def test_each_published_score_names_its_own_source(tmp_path):
     """The zoo's benchmark.md has no Atari SACD score: the page names the SACD paper for those, the zoo elsewhere."""
     _fake_run(tmp_path, "atari", "DQN", "PongNoFrameskip-v4", 0, 100_000, [-21.0, -20.0])
     _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 0, 20_000, [-1200, -150])
-    runs = report.read_runs(tmp_path)
+    runs = aggregation.read_runs(tmp_path)
     pong = report.task_tables(runs, "atari")
     assert "Published (Christodoulou 2019, SAC-Discrete's score table): SACD -20.98 at 100k." in pong
     assert "rl-baselines3-zoo" not in pong

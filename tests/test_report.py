@@ -9,14 +9,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from benchmarks import report, run
+from benchmarks import aggregation, report, run
 from benchmarks.suites import SUITES, Suite, Variant
 from sb3_maxent import DSPG, SACD, SQL, EREReplayBuffer, MaxEntSAC, PrioritizedReplayBuffer, SoftDQN
 
 
 @pytest.fixture(autouse=True)
 def few_resamples(monkeypatch):
-    monkeypatch.setattr(report, "BOOTSTRAP_REPS", 200)  # seeded all the same: the words below do not move
+    monkeypatch.setattr(aggregation, "BOOTSTRAP_REPS", 200)  # seeded all the same: the words below do not move
 
 
 def write_run(folder, suite, variant, env_id, seed, steps, returns, stds=None, resumed=None, fields=None):
@@ -54,7 +54,7 @@ def test_a_resumed_run_is_marked_in_its_task_table_and_counted_on_the_page(tmp_p
     # a CSV from before the runner's checkpoints: no resumed column, a run made in one go
     old = [f for f in run.FIELDS if f != "resumed"]
     write_run(tmp_path, "precision", "MaxEntSAC bf16", "Pendulum-v1", 1, 20_000, [-1200, -150], fields=old)
-    runs = report.read_runs(tmp_path)
+    runs = aggregation.read_runs(tmp_path)
     assert sorted((r["variant"], r["seed"], r["resumed"], r["resumed_logged"]) for r in runs) == [
         ("MaxEntSAC bf16", 0, 1, True),
         ("MaxEntSAC bf16", 1, 0, False),
@@ -73,7 +73,7 @@ def test_a_resumed_run_is_marked_in_its_task_table_and_counted_on_the_page(tmp_p
     # no resumed run: no mark, no footnote
     write_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 1, 20_000, [-1200, -150])
     write_run(tmp_path, "precision", "MaxEntSAC bf16", "Pendulum-v1", 0, 20_000, [-1200, -150])
-    text = report.task_tables(report.read_runs(tmp_path), "precision")
+    text = report.task_tables(aggregation.read_runs(tmp_path), "precision")
     assert "†" not in text
 
 
@@ -151,8 +151,8 @@ def test_each_verdict_gives_its_per_task_p_the_task_it_rests_on_and_its_bonferro
         for env_id in suite.tasks:  # SoftDQN: the runs of DQN, seed for seed
             dqn = [0, 100 + seed] if env_id == "CartPole-v1" else [-500, -300]
             write_run(tmp_path, "discrete", "SoftDQN", env_id, seed, suite.tasks[env_id], dqn)
-    runs = report.read_runs(tmp_path)
-    per_task = report.per_task_probability(runs, suite, "SACD", "DQN", "final", random_scores)
+    runs = aggregation.read_runs(tmp_path)
+    per_task = aggregation.per_task_probability(runs, suite, "SACD", "DQN", "final", random_scores)
     assert per_task == {"CartPole-v1": 1.0, "Acrobot-v1": pytest.approx(0.7)}
     text = report.verdicts(runs, "discrete", random_scores)
     sacd = next(line for line in text.splitlines() if line.startswith("- **SACD**"))
@@ -162,9 +162,9 @@ def test_each_verdict_gives_its_per_task_p_the_task_it_rests_on_and_its_bonferro
     assert sacd.endswith("DQN.") and "so the verdict rests on CartPole-v1." in sacd
     # two verdicts in the suite: each one's interval at 1 - 0.05/2, which holds the 95% one
     assert "Bonferroni-adjusted for the suite's 2 verdicts (97.5% CI): [" in sacd
-    matrices, _, _ = report.paired_matrix(runs, suite, ["SACD", "DQN"], random_scores)
-    _, (low, high) = report._probability(matrices, "SACD", "DQN")
-    _, (adj_low, adj_high) = report._probability(matrices, "SACD", "DQN", 0.975)
+    matrices, _, _ = aggregation.paired_matrix(runs, suite, ["SACD", "DQN"], random_scores)
+    _, (low, high) = aggregation.probability_of_improvement(matrices, "SACD", "DQN")
+    _, (adj_low, adj_high) = aggregation.probability_of_improvement(matrices, "SACD", "DQN", 0.975)
     assert adj_low <= low <= high <= adj_high
     # "not told apart" is never worded as equivalence, whatever the claim says
     soft = next(line for line in text.splitlines() if line.startswith("- **SoftDQN**"))
@@ -173,7 +173,7 @@ def test_each_verdict_gives_its_per_task_p_the_task_it_rests_on_and_its_bonferro
     # one verdict drawn (SoftDQN's runs on Acrobot missing): no adjustment
     for seed in range(5):
         run.Job("discrete", "SoftDQN", "Acrobot-v1", seed, 100_000).path(tmp_path).unlink()
-    text = report.verdicts(report.read_runs(tmp_path), "discrete", random_scores)
+    text = report.verdicts(aggregation.read_runs(tmp_path), "discrete", random_scores)
     assert "Bonferroni" not in text and "Verdict pending" in text
 
 
@@ -201,7 +201,7 @@ def test_the_atari_verdict_says_what_was_learned_and_why_its_interval_cannot_pas
         for variant, values in returns.items():
             for seed, value in enumerate(values):
                 write_run(tmp_path, "atari", variant, env_id, seed, 100_000, [0.0, value], stds=[1.0, stds[variant]])
-    text = report.verdicts(report.read_runs(tmp_path), "atari", {})
+    text = report.verdicts(aggregation.read_runs(tmp_path), "atari", {})
     assert "**not told apart from** DQN at this budget (a test of a difference, not of equivalence)" in text
     assert (
         "Per task, P = PongNoFrameskip-v4 0.50, BreakoutNoFrameskip-v4 0.00, SpaceInvadersNoFrameskip-v4 0.67." in text
@@ -232,7 +232,7 @@ def test_a_learned_atari_score_is_not_called_nothing(tmp_path):
         for seed in range(3):
             write_run(tmp_path, "atari", "DQN", env_id, seed, 100_000, [0.0, human / 4 + seed], stds=[1, 1])
             write_run(tmp_path, "atari", "SACD", env_id, seed, 100_000, [0.0, human / 2 + seed], stds=[1, 1])
-    text = report.verdicts(report.read_runs(tmp_path), "atari", {})
+    text = report.verdicts(aggregation.read_runs(tmp_path), "atari", {})
     assert "learned nothing" not in text and "cannot rise above" not in text
     assert "cannot fall below 0.5" in text or "**ahead of** DQN" in text
 
@@ -245,12 +245,12 @@ def test_the_iqm_curve_is_the_iqm_of_the_normalised_scores_at_each_evaluation(tm
             write_run(tmp_path, "pybullet", "SB3 SAC", env_id, seed, 100_000, [0, 100 * seed, 200 * seed])
             write_run(tmp_path, "pybullet", "MaxEntSAC ERE", env_id, seed, 100_000, [0, 300, 400 + seed])
     write_run(tmp_path, "pybullet", "SQL", "AntBulletEnv-v0", 0, 100_000, [0, 1, 2])  # one run: SQL is left out
-    runs = report.read_runs(tmp_path)
-    matrices, tasks, seeds, steps = report.curve_matrices(runs, suite, ["SB3 SAC", "MaxEntSAC ERE"], random_scores)
+    runs = aggregation.read_runs(tmp_path)
+    matrices, tasks, seeds, steps = aggregation.curve_matrices(runs, suite, ["SB3 SAC", "MaxEntSAC ERE"], random_scores)
     assert matrices["SB3 SAC"].shape == (3, 4, 3) and steps == [5000, 10000, 15000] and seeds == [0, 1, 2]
     hopper = tasks.index("HopperBulletEnv-v0")
     assert matrices["MaxEntSAC ERE"][2, hopper, 2] == pytest.approx(402 / suite.reference["HopperBulletEnv-v0"])
-    steps, points, intervals, _, _ = report.iqm_curves(runs, "pybullet", random_scores)
+    steps, points, intervals, _, _ = aggregation.iqm_curves(runs, "pybullet", random_scores)
     assert list(points) == ["SB3 SAC", "MaxEntSAC ERE"]  # SQL, without every run of SB3 SAC, is left out
     from rliable import metrics
 
