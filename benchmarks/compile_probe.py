@@ -4,10 +4,10 @@
     python -m benchmarks.compile_probe --precision fp32 --net-arch 400 300   # the zoo's PyBullet nets
 
 One update is what LeanRL compiles as its critic step: the twin critics' forward pass on a batch, the squared
-TD losses, the backward pass and a fused Adam step, at SB3's SAC sizes (nets [256, 256] unless ``--net-arch``, batch 256, HalfCheetah's
-26-dimensional observations and 6 actions). The compiled function is compiled (``dynamic=False``) and warmed up
-before the timed region; eager and compiled runs alternate, and the rates are updates per CPU second of this
-process (one torch thread).
+TD losses, the backward pass and a fused Adam step, at SB3's SAC sizes (nets [256, 256] unless ``--net-arch``,
+batch 256, HalfCheetah's 26-dimensional observations and 6 actions). The compiled function is compiled
+(``dynamic=False``) and warmed up before the timed region; eager and compiled runs alternate, and the rates are
+updates per CPU second of this process (one torch thread).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from torch import nn
 
 def _critic(obs_dim: int, action_dim: int, net_arch: list[int]) -> nn.Sequential:
     layers: list[nn.Module] = []
-    for n_in, n_out in zip([obs_dim + action_dim, *net_arch[:-1]], net_arch):
+    for n_in, n_out in zip([obs_dim + action_dim, *net_arch[:-1]], net_arch, strict=True):
         layers += [nn.Linear(n_in, n_out), nn.ReLU()]
     return nn.Sequential(*layers, nn.Linear(net_arch[-1], 1))
 
