@@ -231,7 +231,8 @@ class SafeLoadingMixin:
 
     @classmethod
     def _check_data_key(cls, key: Any, path: Any) -> None:
-        """An entry of ``data`` becomes an attribute of the model: it must not shadow a method or property."""
+        """An entry of ``data`` becomes an attribute of the model: it must not shadow a method or a class constant
+        (an upper-case class attribute such as ``TARGET_UPDATE_UNIT``: what the class is, never the file's to set)."""
         if not isinstance(key, str) or not key.isidentifier() or key.startswith("__"):
             raise ModelLoadError(path, "data", f"it has an entry named {key!r}, which is not an attribute name.")
         import inspect
@@ -242,6 +243,8 @@ class SafeLoadingMixin:
             return
         if inspect.isfunction(attribute) or isinstance(attribute, (classmethod, staticmethod)):
             raise ModelLoadError(path, f"data/{key}", f"{key} is a method of {cls.__name__}; a file cannot replace it.")
+        if key.isupper():
+            raise ModelLoadError(path, f"data/{key}", f"{key} is a constant of {cls.__name__}; a file cannot set it.")
 
     #: keys the algorithm writes into its own copy of ``policy_kwargs`` (SB3's OffPolicyAlgorithm adds ``use_sde``)
     ADDED_POLICY_KWARGS: ClassVar[tuple[str, ...]] = ("use_sde",)

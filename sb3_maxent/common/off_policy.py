@@ -39,7 +39,7 @@ from sb3_maxent.common.precision import (
     float32_matmul_precision,
     mixed_precision,
 )
-from sb3_maxent.common.schedules import AnnealedValue
+from sb3_maxent.common.schedules import AnnealedValue, parse_annealed
 from sb3_maxent.common.step_graph import StepGraphMixin
 from sb3_maxent.common.target_updates import polyak_update_foreach
 from sb3_maxent.common.temperature import Temperature, check_ent_coef
@@ -164,6 +164,9 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, StepGraphM
             )
         check_precision(precision, matmul_precision)
         self._init_ensemble(n_policies, ensemble_predict)
+        make_entropy_measure(entropy, entropic_index, order)  # fails early on a bad measure (built in _setup_model)
+        if not (isinstance(target_entropy, str) and target_entropy == "auto"):
+            parse_annealed(target_entropy, "target_entropy")
         if int(target_update_interval) < 1:
             raise ValueError(f"target_update_interval must be >= 1, got {target_update_interval}")
         buffer_class = kwargs.get("replay_buffer_class")
@@ -187,7 +190,7 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, StepGraphM
         self.ent_coef = ent_coef
         self.target_entropy_spec = target_entropy
         self.target_update_interval = int(target_update_interval)
-        if self.TARGET_UPDATE_UNIT == "env_step":
+        if type(self).TARGET_UPDATE_UNIT == "env_step":  # the class's: a file's data never picks it
             self._n_calls = 0  # env steps (calls of _on_step), as SB3's DQN counts them
         self.entropy, self.entropic_index, self.order = entropy, entropic_index, order
         self.matmul_precision = matmul_precision
@@ -236,6 +239,11 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, StepGraphM
         self.actor = self.policy.actor
         self.critic = self.policy.critic
         self.critic_target = self.policy.critic_target
+
+    def _saved_values(self) -> dict[str, Any]:
+        """The constructor's ``target_entropy`` also under that name, as files of earlier builds hold it (they read
+        it from there); MaxEntSAC writes SAC's float there instead (``SACAttributesMixin``)."""
+        return {**super()._saved_values(), "target_entropy": self.target_entropy_spec}
 
     def _adopt_saved_target_entropy(self, saved: Any) -> None:
         """A file saved before ``target_entropy_spec`` holds the constructor's ``target_entropy`` under that name."""

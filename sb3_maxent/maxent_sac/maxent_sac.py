@@ -18,7 +18,12 @@ from stable_baselines3.sac.policies import Actor, SACPolicy
 
 from sb3_maxent.common.action_spaces import check_bounded_box_action_space
 from sb3_maxent.common.critics import critic_q_values
-from sb3_maxent.common.entropies import EntropyMeasure, gaussian_entropy, tsallis_clamped_fraction
+from sb3_maxent.common.entropies import (
+    EntropyMeasure,
+    gaussian_entropy,
+    make_entropy_measure,
+    tsallis_clamped_fraction,
+)
 from sb3_maxent.common.losses import actor_loss, soft_target
 from sb3_maxent.common.observations import repeat_observations
 from sb3_maxent.common.off_policy import MaxEntOffPolicyAlgorithm
@@ -49,6 +54,12 @@ def squashed_log_prob_per_dimension(actor: Actor, actions: th.Tensor) -> th.Tens
     if actor.use_sde or gaussian_actions is None:
         gaussian_actions = TanhBijector.inverse(actions)
     return distribution.distribution.log_prob(gaussian_actions) - th.log(1.0 - actions.pow(2) + 1e-6)
+
+
+RENYI_NEEDS_SAMPLES = (
+    "entropy='renyi' needs n_entropy_samples >= 2: from one sample its estimate "
+    "log(pi^(beta-1)) / (1 - beta) is -log pi, the Shannon estimate. Pass e.g. n_entropy_samples=8."
+)
 
 
 class MaxEntSAC(SACAttributesMixin, MaxEntOffPolicyAlgorithm, SAC):
@@ -221,6 +232,9 @@ class MaxEntSAC(SACAttributesMixin, MaxEntOffPolicyAlgorithm, SAC):
         self.exploration, self.oac_beta_ub, self.oac_delta = exploration, oac_beta_ub, oac_delta
         if int(n_entropy_samples) < 1:
             raise ValueError(f"n_entropy_samples must be >= 1, got {n_entropy_samples}")
+        measure = make_entropy_measure(entropy, entropic_index, order)  # early; _setup_model checks a file's too
+        if measure.name == "renyi" and not measure.is_shannon and int(n_entropy_samples) < 2:
+            raise ValueError(RENYI_NEEDS_SAMPLES)
         self.n_entropy_samples = int(n_entropy_samples)
         self._entropy_clamped: list[th.Tensor] = []  # per gradient step, for train/entropy_clamped (Tsallis)
         if _init_setup_model:
@@ -230,10 +244,9 @@ class MaxEntSAC(SACAttributesMixin, MaxEntOffPolicyAlgorithm, SAC):
         super()._setup_model()
         measure = self.entropy_measure
         if measure.name == "renyi" and not measure.is_shannon and self.n_entropy_samples < 2:
-            raise ValueError(
-                "entropy='renyi' needs n_entropy_samples >= 2: from one sample its estimate "
-                "log(pi^(beta-1)) / (1 - beta) is -log pi, the Shannon estimate. Pass e.g. n_entropy_samples=8."
-            )
+            raise ValueError(RENYI_NEEDS_SAMPLES)
+        if self.exploration is not None and self.n_policies > 1:  # again: load() builds with the defaults
+            raise ValueError(f"exploration={self.exploration!r} does not combine with n_policies > 1 (yet)")
         if self.exploration == "oac" and self.critic.n_critics < 2:
             raise ValueError("exploration='oac' needs at least two critics for its upper bound (n_critics >= 2)")
 
@@ -324,6 +337,8 @@ class MaxEntSAC(SACAttributesMixin, MaxEntOffPolicyAlgorithm, SAC):
         observations = th.as_tensor(observation, device=self.device)
         with th.no_grad():
             mean, log_std, kwargs = self.actor.get_action_dist_params(observations)
+            if not bool(th.isfinite(mean).all()):  # SB3's predict fails here too (its distribution's checks)
+                raise ValueError("The actor's mean action is NaN or infinite: the policy has diverged.")
             if self.use_sde:
                 distribution = self.actor.action_dist
                 actions = mean + distribution.get_noise(kwargs["latent_sde"])
