@@ -495,7 +495,8 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
     (:func:`~benchmarks.aggregation.per_task_probability`); for a verdict of ahead or behind, the P without the task
     it leans on most; where no resample could put the interval on one side of 0.5, why
     (:func:`_bound_note`); on Atari, what the scores say was learned (:func:`atari_reading`); and, for a suite of
-    several verdicts, each one's interval at the Bonferroni-adjusted level ``1 - FAMILY_ALPHA / m``.
+    several verdicts, each one's interval at the Bonferroni-adjusted level ``1 - FAMILY_ALPHA / m``, m the verdicts
+    the suite plans (drawn yet or not).
     """
     suite = SUITES[suite_name]
     planned = {(t, s) for t in suite.tasks for s in suite.seeds[t]}
@@ -504,7 +505,8 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
     for run in runs:
         done[run["variant"]].add((run["env_id"], run["seed"]))
     claimed = [n for n in variant_names(suite, None) if n != suite.baseline and suite.variants[n].claim]
-    drawn = [n for n in claimed if not (planned - done[n]) and not (planned - done[suite.baseline])]
+    # the family a verdict is corrected for is every verdict the suite plans, drawn yet or not: a verdict drawn
+    # while others wait is corrected as it will be when all are in
     lines = []
     for name in claimed:
         variant = suite.variants[name]
@@ -547,11 +549,11 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
         extra += _bound_note(runs, matrices, tasks, name, suite.baseline, key, word)
         if suite.atari:
             extra += atari_reading(runs, suite, name, random_scores, behind)
-        if len(drawn) > 1:
-            level = aggregation.bonferroni_level(len(drawn))
+        if len(claimed) > 1:
+            level = aggregation.bonferroni_level(len(claimed))
             _, (adj_low, adj_high) = aggregation.probability_of_improvement(matrices, name, suite.baseline, level)
             extra += (
-                f" Bonferroni-adjusted for the suite's {len(drawn)} verdicts ({100 * level:.4g}% CI): "
+                f" Bonferroni-adjusted for the suite's {len(claimed)} verdicts ({100 * level:.4g}% CI): "
                 f"[{adj_low:.2f}, {adj_high:.2f}], {_word(adj_low, adj_high)} {suite.baseline}."
             )
         lines.append(
@@ -826,15 +828,10 @@ def atari_scores_text() -> str:
     return f"{ATARI_SCORES_SOURCE} random and human scores ({games})"
 
 
-def _drawn_count(runs: list[dict[str, Any]], suite_name: str) -> int:
-    """How many verdicts the suite draws: its claimed variants with every planned run, the baseline's too."""
+def _verdict_count(suite_name: str) -> int:
+    """How many verdicts the suite plans (its claimed variants): the family each verdict is corrected for."""
     suite = SUITES[suite_name]
-    planned = {(t, s) for t in suite.tasks for s in suite.seeds[t]}
-    done: dict[str, set[tuple[str, int]]] = defaultdict(set)
-    for run in aggregation.at_budget(aggregation.runs_of(runs, suite_name), suite_name):
-        done[run["variant"]].add((run["env_id"], run["seed"]))
-    claimed = [n for n in suite.variants if n != suite.baseline and suite.variants[n].claim]
-    return sum(1 for n in claimed if not (planned - done[n]) and not (planned - done[suite.baseline]))
+    return sum(1 for n in suite.variants if n != suite.baseline and suite.variants[n].claim)
 
 
 def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_path: Path) -> str:
@@ -900,8 +897,9 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         'apart. The rule tests for a difference: "not told apart" says that these runs show none, not that there '
         "is none, so it is never a finding of equivalence (that would need an equivalence test with a stated margin, "
         "e.g. two one-sided tests on the normalised score, which this page does not make). Each verdict is drawn at "
-        "95% on its own, without a multiple-comparison correction: beside each verdict of a suite with m > 1 of them "
-        f"(the `pybullet` suite has {_drawn_count(runs, 'pybullet')}), its interval at the Bonferroni-adjusted level "
+        "95% on its own, without a multiple-comparison correction: beside each verdict of a suite that plans m > 1 of "
+        f"them (the `pybullet` suite plans {_verdict_count('pybullet')}; a verdict drawn while others wait is "
+        "corrected for all m), its interval at the Bonferroni-adjusted level "
         f"1 - {alpha}/m says whether it stands the correction. Each verdict also gives the P of each task "
         "alone (rliable's probability of improvement on that task, at the seeds both have there), and, for an ahead "
         "or behind over several tasks, the P without the task of its highest (lowest) P, at the same seeds: "

@@ -170,11 +170,13 @@ def test_each_verdict_gives_its_per_task_p_the_task_it_rests_on_and_its_bonferro
     soft = next(line for line in text.splitlines() if line.startswith("- **SoftDQN**"))
     assert "**not told apart from** DQN at this budget (a test of a difference, not of equivalence)" in soft
     assert "Per task, P = CartPole-v1 0.50, Acrobot-v1 0.50." in soft and "Without" not in soft
-    # one verdict drawn (SoftDQN's runs on Acrobot missing): no adjustment
+    # one verdict drawn (SoftDQN's runs on Acrobot missing): it is corrected for the two the suite plans, as it will
+    # be when the other is drawn
     for seed in range(5):
         run.Job("discrete", "SoftDQN", "Acrobot-v1", seed, 100_000).path(tmp_path).unlink()
     text = report.verdicts(aggregation.read_runs(tmp_path), "discrete", random_scores)
-    assert "Bonferroni" not in text and "Verdict pending" in text
+    assert "Verdict pending" in text
+    assert text.count("Bonferroni-adjusted for the suite's 2 verdicts (97.5% CI)") == 1
 
 
 def test_no_claim_or_page_sentence_reads_not_told_apart_as_equivalence():
