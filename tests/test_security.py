@@ -269,6 +269,29 @@ BUFFER_DAMAGE = {
 }
 
 
+@pytest.mark.parametrize(
+    "damage",
+    [
+        lambda nodes: nodes.__setitem__(1, nodes[1] + 1.0),  # a root that is not its children's sum
+        lambda nodes: nodes.__setitem__(-1, 1.0),  # a priority past the buffer's capacity (and a root that ignores it)
+    ],
+)
+def test_a_prioritized_buffer_with_an_inconsistent_sum_tree_is_refused(damage, tmp_path):
+    """PER samples by the tree's inner sums: a file's tree must be one that ``SumTree.set`` could have left."""
+    from sb3_maxent import PrioritizedReplayBuffer
+
+    model = SACD("MlpPolicy", "CartPole-v1", seed=0, replay_buffer_class=PrioritizedReplayBuffer, **tiny())
+    model.learn(40)
+    path = _buffer_with(model, tmp_path, lambda b: damage(b.tree.nodes))
+    previous = model.replay_buffer
+    with pytest.raises(ModelLoadError, match="sum of its two children"):
+        model.load_replay_buffer(path)
+    assert model.replay_buffer is previous
+    model.save_replay_buffer(tmp_path / "good.pkl")
+    model.load_replay_buffer(tmp_path / "good.pkl")  # the tree the buffer itself left loads
+    _count("replay buffer layouts")
+
+
 @pytest.mark.parametrize("damage", list(BUFFER_DAMAGE))
 def test_a_buffer_that_does_not_fit_is_refused_and_the_buffer_stays(damage, tmp_path):
     model = SACD("MlpPolicy", "CartPole-v1", seed=0, **tiny())
