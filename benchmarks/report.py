@@ -504,7 +504,7 @@ def verdicts(runs: list[dict[str, Any]], suite_name: str, random_scores: dict[st
     done: dict[str, set[tuple[str, int]]] = defaultdict(set)
     for run in runs:
         done[run["variant"]].add((run["env_id"], run["seed"]))
-    claimed = [n for n in variant_names(suite, None) if n != suite.baseline and suite.variants[n].claim]
+    claimed = _claimed(suite)
     # the family a verdict is corrected for is every verdict the suite plans, drawn yet or not: a verdict drawn
     # while others wait is corrected as it will be when all are in
     lines = []
@@ -828,10 +828,9 @@ def atari_scores_text() -> str:
     return f"{ATARI_SCORES_SOURCE} random and human scores ({games})"
 
 
-def _verdict_count(suite_name: str) -> int:
-    """How many verdicts the suite plans (its claimed variants): the family each verdict is corrected for."""
-    suite = SUITES[suite_name]
-    return sum(1 for n in suite.variants if n != suite.baseline and suite.variants[n].claim)
+def _claimed(suite: Suite) -> list[str]:
+    """The variants with a claim, in run order: the verdicts the suite plans, the family each is corrected for."""
+    return [n for n in variant_names(suite, None) if n != suite.baseline and suite.variants[n].claim]
 
 
 def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_path: Path) -> str:
@@ -898,7 +897,7 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "is none, so it is never a finding of equivalence (that would need an equivalence test with a stated margin, "
         "e.g. two one-sided tests on the normalised score, which this page does not make). Each verdict is drawn at "
         "95% on its own, without a multiple-comparison correction: beside each verdict of a suite that plans m > 1 of "
-        f"them (the `pybullet` suite plans {_verdict_count('pybullet')}; a verdict drawn while others wait is "
+        f"them (the `pybullet` suite plans {len(_claimed(SUITES['pybullet']))}; a verdict drawn while others wait is "
         "corrected for all m), its interval at the Bonferroni-adjusted level "
         f"1 - {alpha}/m says whether it stands the correction. Each verdict also gives the P of each task "
         "alone (rliable's probability of improvement on that task, at the seeds both have there), and, for an ahead "

@@ -7,13 +7,12 @@ import zipfile
 import numpy as np
 import pytest
 import torch as th
+from helpers import small
 
 from sb3_maxent import SACD, MaxEntSAC
 from sb3_maxent.common.serialization import ModelLoadError
 
 th.set_num_threads(1)
-
-SMALL = dict(buffer_size=200, learning_starts=50, batch_size=16, policy_kwargs=dict(net_arch=[16]))
 
 
 def rewrite_data(path, **changes):
@@ -31,7 +30,7 @@ def rewrite_data(path, **changes):
 @pytest.mark.parametrize("algo, env_id", [(MaxEntSAC, "Pendulum-v1"), (SACD, "CartPole-v1")])
 def test_target_entropy_none_is_refused_even_with_a_constant_alpha(algo, env_id):
     with pytest.raises(TypeError, match="target_entropy"):
-        algo("MlpPolicy", env_id, ent_coef=0.1, target_entropy=None, **SMALL)
+        algo("MlpPolicy", env_id, ent_coef=0.1, target_entropy=None, **small())
 
 
 @pytest.mark.parametrize(
@@ -44,12 +43,12 @@ def test_target_entropy_none_is_refused_even_with_a_constant_alpha(algo, env_id)
 )
 def test_bad_options_fail_in_the_constructor_before_setup(kwargs, match):
     with pytest.raises(ValueError, match=match):
-        MaxEntSAC("MlpPolicy", "Pendulum-v1", _init_setup_model=False, **dict(SMALL, **kwargs))
+        MaxEntSAC("MlpPolicy", "Pendulum-v1", _init_setup_model=False, **small(**kwargs))
 
 
 def test_a_file_cannot_combine_oac_with_an_ensemble(tmp_path):
     """``load`` builds the model with the defaults and then sets the file's values: the check runs on those too."""
-    MaxEntSAC("MlpPolicy", "Pendulum-v1", n_policies=2, **SMALL).save(tmp_path / "model.zip")
+    MaxEntSAC("MlpPolicy", "Pendulum-v1", n_policies=2, **small()).save(tmp_path / "model.zip")
     rewrite_data(tmp_path / "model.zip", exploration="oac")
     with pytest.raises(ModelLoadError, match="does not combine with n_policies > 1"):
         MaxEntSAC.load(tmp_path / "model.zip")
@@ -57,7 +56,7 @@ def test_a_file_cannot_combine_oac_with_an_ensemble(tmp_path):
 
 @pytest.mark.parametrize("constant", ["TARGET_UPDATE_UNIT", "LEARNABLE_TEMPERATURE", "ADDED_POLICY_KWARGS"])
 def test_a_file_cannot_set_a_class_constant(tmp_path, constant):
-    MaxEntSAC("MlpPolicy", "Pendulum-v1", **SMALL).save(tmp_path / "model.zip")
+    MaxEntSAC("MlpPolicy", "Pendulum-v1", **small()).save(tmp_path / "model.zip")
     rewrite_data(tmp_path / "model.zip", **{constant: "env_step"})
     with pytest.raises(ModelLoadError, match=f"{constant} is a constant of MaxEntSAC"):
         MaxEntSAC.load(tmp_path / "model.zip")
@@ -67,7 +66,7 @@ def test_a_file_cannot_set_a_class_constant(tmp_path, constant):
 def test_the_constructors_target_entropy_is_saved_under_its_name(tmp_path, target):
     """SACD's file holds the constructor's value as ``target_entropy`` too, where files of earlier builds hold it
     (and the builds that wrote them read it), and a load gives the same target."""
-    model = SACD("MlpPolicy", "CartPole-v1", target_entropy=target, **SMALL)
+    model = SACD("MlpPolicy", "CartPole-v1", target_entropy=target, **small())
     model.save(tmp_path / "model.zip")
     with zipfile.ZipFile(tmp_path / "model.zip") as archive:
         assert json.loads(archive.read("data"))["target_entropy"] == target
@@ -78,7 +77,7 @@ def test_the_constructors_target_entropy_is_saved_under_its_name(tmp_path, targe
 
 @pytest.mark.parametrize("use_sde", [False, True])
 def test_a_diverged_actor_fails_collection_as_sb3s_predict_does(use_sde):
-    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", use_sde=use_sde, **SMALL)
+    model = MaxEntSAC("MlpPolicy", "Pendulum-v1", use_sde=use_sde, **small())
     with th.no_grad():
         for parameter in model.actor.mu.parameters():  # with gSDE, mu is followed by a clip
             parameter.fill_(float("nan"))

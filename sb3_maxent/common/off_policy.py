@@ -190,7 +190,7 @@ class MaxEntOffPolicyAlgorithm(SafeLoadingMixin, PolicyEnsembleMixin, StepGraphM
         self.ent_coef = ent_coef
         self.target_entropy_spec = target_entropy
         self.target_update_interval = int(target_update_interval)
-        if type(self).TARGET_UPDATE_UNIT == "env_step":  # the class's: a file's data never picks it
+        if self.TARGET_UPDATE_UNIT == "env_step":
             self._n_calls = 0  # env steps (calls of _on_step), as SB3's DQN counts them
         self.entropy, self.entropic_index, self.order = entropy, entropic_index, order
         self.matmul_precision = matmul_precision

@@ -56,10 +56,14 @@ def squashed_log_prob_per_dimension(actor: Actor, actions: th.Tensor) -> th.Tens
     return distribution.distribution.log_prob(gaussian_actions) - th.log(1.0 - actions.pow(2) + 1e-6)
 
 
-RENYI_NEEDS_SAMPLES = (
-    "entropy='renyi' needs n_entropy_samples >= 2: from one sample its estimate "
-    "log(pi^(beta-1)) / (1 - beta) is -log pi, the Shannon estimate. Pass e.g. n_entropy_samples=8."
-)
+def check_entropy_samples(measure: EntropyMeasure, n_entropy_samples: int) -> None:
+    """Refuse Renyi's estimate (beta != 1) from one sample: there ``log(pi^(beta-1)) / (1 - beta)`` is ``-log pi``,
+    the Shannon estimate."""
+    if measure.name == "renyi" and not measure.is_shannon and int(n_entropy_samples) < 2:
+        raise ValueError(
+            "entropy='renyi' needs n_entropy_samples >= 2: from one sample its estimate "
+            "log(pi^(beta-1)) / (1 - beta) is -log pi, the Shannon estimate. Pass e.g. n_entropy_samples=8."
+        )
 
 
 class MaxEntSAC(SACAttributesMixin, MaxEntOffPolicyAlgorithm, SAC):
@@ -232,9 +236,8 @@ class MaxEntSAC(SACAttributesMixin, MaxEntOffPolicyAlgorithm, SAC):
         self.exploration, self.oac_beta_ub, self.oac_delta = exploration, oac_beta_ub, oac_delta
         if int(n_entropy_samples) < 1:
             raise ValueError(f"n_entropy_samples must be >= 1, got {n_entropy_samples}")
-        measure = make_entropy_measure(entropy, entropic_index, order)  # early; _setup_model checks a file's too
-        if measure.name == "renyi" and not measure.is_shannon and int(n_entropy_samples) < 2:
-            raise ValueError(RENYI_NEEDS_SAMPLES)
+        # early; _setup_model checks a file's values too
+        check_entropy_samples(make_entropy_measure(entropy, entropic_index, order), n_entropy_samples)
         self.n_entropy_samples = int(n_entropy_samples)
         self._entropy_clamped: list[th.Tensor] = []  # per gradient step, for train/entropy_clamped (Tsallis)
         if _init_setup_model:
@@ -242,9 +245,7 @@ class MaxEntSAC(SACAttributesMixin, MaxEntOffPolicyAlgorithm, SAC):
 
     def _setup_model(self) -> None:
         super()._setup_model()
-        measure = self.entropy_measure
-        if measure.name == "renyi" and not measure.is_shannon and self.n_entropy_samples < 2:
-            raise ValueError(RENYI_NEEDS_SAMPLES)
+        check_entropy_samples(self.entropy_measure, self.n_entropy_samples)
         if self.exploration is not None and self.n_policies > 1:  # again: load() builds with the defaults
             raise ValueError(f"exploration={self.exploration!r} does not combine with n_policies > 1 (yet)")
         if self.exploration == "oac" and self.critic.n_critics < 2:
