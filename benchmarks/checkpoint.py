@@ -12,7 +12,9 @@ A checkpoint is taken between two iterations of SB3's learn loop, at the start o
 - every module and optimizer state that SB3 itself saves with a model (``_get_torch_save_params``);
 - the model's counters and scalars (``num_timesteps``, ``_n_updates``, ``_n_calls``, ``_episode_num``, the
   exploration rate, the progress, ...) and its numpy generators;
-- the replay buffer's arrays and counters, with the package's buffer internals (ERE's sweep, PER's sum tree);
+- the replay buffer's arrays and counters, with the package's buffer internals (ERE's sweep, PER's sum tree); a
+  row's next observation is kept only where it is not the following row's observation, and the archive is
+  compressed, so that a zoo-scale run's checkpoint is small enough to commit;
 - the RNG states of torch, numpy, ``random``, the action space and the training and evaluation environments;
 - the learning curve so far, and the training CPU and wall time it has cost.
 
@@ -40,7 +42,10 @@ from stable_baselines3.common.save_util import recursive_getattr
 
 #: A run in progress writes its checkpoint this often (seconds of wall time).
 CHECKPOINT_S = 10 * 60
-FORMAT = 1
+#: Format 2 is compressed and keeps only the next observations that are not the following row's observation;
+#: format 1 (uncompressed, every next observation) is still read.
+FORMAT = 2
+_READABLE_FORMATS = (1, 2)
 _SCALARS = (bool, int, float, str, type(None))
 _TORCH_DTYPES = {
     str(dtype): dtype
@@ -207,7 +212,7 @@ def run_state(model: Any, curve: Any) -> dict[str, Any]:
             for name, value in _object_state(model, nested=False).items()
             if not isinstance(value, np.ndarray)  # _last_obs and the like: a resumed run starts a new episode
         },
-        "buffer": _object_state(buffer, rows),
+        "buffer": _shared_next_observations(_object_state(buffer, rows), buffer.full),
         "rng": {
             "torch": th.get_rng_state(),
             "numpy": np.random.get_state(),
@@ -237,7 +242,7 @@ def restore_run_state(model: Any, curve: Any, state: dict[str, Any]) -> None:
     except (RuntimeError, ValueError, KeyError) as error:
         raise CheckpointError(f"its tensors do not fit this model: {error}") from error
     _set_object_state(model, state["model"], "model")
-    _set_object_state(model.replay_buffer, state["buffer"], "replay_buffer")
+    _set_object_state(model.replay_buffer, _full_next_observations(state["buffer"]), "replay_buffer")
     curve.set_state(state["curve"])
     th.set_rng_state(state["rng"]["torch"])
     np.random.set_state(state["rng"]["numpy"])
@@ -251,6 +256,48 @@ def restore_run_state(model: Any, curve: Any, state: dict[str, Any]) -> None:
     model._last_obs = model.env.reset()
     model._last_episode_starts = np.ones((model.n_envs,), dtype=bool)
     model._last_original_obs = None
+
+
+def _rows_as_bytes(array: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(array).reshape(len(array), -1).view(np.uint8)
+
+
+def _shared_next_observations(state: dict[str, Any], full: bool) -> dict[str, Any]:
+    """The buffer's state with ``next_observations`` kept only where a row's next observation is not the
+    following row's observation (episode ends, the newest row, the wrap-around of a full buffer), bit for bit.
+    With one env a run's next observation is the next row's observation everywhere else, so this halves the
+    observations' share of a checkpoint; :func:`_full_next_observations` puts the rows back."""
+    observations, next_observations = state.get("observations"), state.get("next_observations")
+    if not (isinstance(observations, np.ndarray) and isinstance(next_observations, np.ndarray)):
+        return state
+    if observations.dtype != next_observations.dtype or observations.shape != next_observations.shape:
+        return state
+    following = np.roll(observations, -1, axis=0)
+    differs = np.any(_rows_as_bytes(next_observations) != _rows_as_bytes(following), axis=1)
+    if not full and len(differs):
+        differs[-1] = True  # the newest row's following row is not yet written
+    rows = np.flatnonzero(differs).astype(np.int64)
+    return {**state, "next_observations": {"derived": {"rows": rows, "values": next_observations[rows]}}}
+
+
+def _full_next_observations(state: dict[str, Any]) -> dict[str, Any]:
+    """The inverse of :func:`_shared_next_observations`, with every index and shape checked before use."""
+    saved = state.get("next_observations")
+    if not (isinstance(saved, dict) and "derived" in saved):
+        return state
+    derived, observations = saved["derived"], state.get("observations")
+    if not (isinstance(derived, dict) and isinstance(observations, np.ndarray)):
+        raise CheckpointError("replay_buffer.next_observations: the saved rows are malformed")
+    rows, values = derived.get("rows"), derived.get("values")
+    if not (isinstance(rows, np.ndarray) and isinstance(values, np.ndarray)) or rows.dtype != np.int64:
+        raise CheckpointError("replay_buffer.next_observations: the saved rows are malformed")
+    if rows.ndim != 1 or values.shape != (len(rows), *observations.shape[1:]) or values.dtype != observations.dtype:
+        raise CheckpointError("replay_buffer.next_observations: the saved rows do not fit the observations")
+    if len(rows) and (rows.min() < 0 or rows.max() >= len(observations) or np.any(np.diff(rows) <= 0)):
+        raise CheckpointError("replay_buffer.next_observations: a saved row is out of range or repeated")
+    next_observations = np.roll(observations, -1, axis=0)
+    next_observations[rows] = values
+    return {**state, "next_observations": next_observations}
 
 
 def mark_cut(buffer: ReplayBuffer) -> None:
@@ -271,7 +318,7 @@ def save(path: Path, job: tuple, state: dict[str, Any]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.parent / f"{path.name}.{os.getpid()}.tmp"
     with open(tmp, "wb") as file:
-        np.savez(file, meta=np.array(json.dumps(meta)), **arrays)
+        np.savez_compressed(file, meta=np.array(json.dumps(meta)), **arrays)
     os.replace(tmp, path)
 
 
@@ -292,8 +339,8 @@ def load(path: Path, job: tuple) -> dict[str, Any]:
             arrays = {name: data[name] for name in data.files if name != "meta"}
     except (OSError, ValueError, KeyError) as error:  # ValueError: not an npz, or an object array (a pickle)
         raise CheckpointError(f"{path} cannot be read: {error}") from error
-    if meta.get("format") != FORMAT:
-        raise CheckpointError(f"{path} is of format {meta.get('format')!r}, not {FORMAT}")
+    if meta.get("format") not in _READABLE_FORMATS:
+        raise CheckpointError(f"{path} is of format {meta.get('format')!r}, not one of {_READABLE_FORMATS}")
     if meta.get("job") != list(job):
         raise CheckpointError(f"{path} is of run {meta.get('job')}, not {list(job)}")
     return decode(meta["state"], arrays)

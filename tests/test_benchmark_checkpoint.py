@@ -195,3 +195,43 @@ def test_an_atari_run_cut_short_resumes_on_stacked_frames(tmp_path, monkeypatch)
     assert [int(r["step"]) for r in rows] == [200, 400] and [r["resumed"] for r in rows] == ["0", "1"]
     assert all(float(r["return_mean"]).is_integer() for r in rows) and rows[-1]["entropy"] != ""
     assert not saved.exists()
+
+
+@pytest.mark.parametrize("full", [False, True])
+def test_next_observations_are_kept_only_where_they_are_not_the_next_row(full):
+    """Format 2 keeps a row's next observation only where it differs from the following row's observation (an
+    episode's end, the newest row, a full buffer's wrap); putting the rows back gives the array bit for bit."""
+    rng = np.random.default_rng(0)
+    size = 12
+    observations = rng.normal(size=(size, 1, 3)).astype(np.float32)
+    observations[8, 0, 1] = 0.0
+    next_observations = np.roll(observations, -1, axis=0).copy()
+    next_observations[2] = rng.normal(size=(1, 3))  # the newest row of a full buffer at pos 3
+    next_observations[4] = rng.normal(size=(1, 3))  # an episode ends at row 4
+    next_observations[7, 0, 1] = -0.0  # equal to the next row's 0.0, but not in its bits
+    rows = size if full else 9
+    state = {"observations": observations[:rows], "next_observations": next_observations[:rows], "pos": 3}
+    shared = checkpoint._shared_next_observations(state, full)
+    kept = shared["next_observations"]["derived"]["rows"]
+    assert kept.tolist() == ([2, 4, 7] if full else [2, 4, 7, 8])
+    restored = checkpoint._full_next_observations(shared)["next_observations"]
+    assert restored.tobytes() == next_observations[:rows].tobytes()
+    assert shared["pos"] == 3 and shared["observations"] is state["observations"]
+
+
+def test_saved_next_observation_rows_are_checked_before_use():
+    observations = np.zeros((5, 1, 2), dtype=np.float32)
+
+    def restore(rows, values):
+        derived = {"derived": {"rows": rows, "values": values}}
+        checkpoint._full_next_observations({"observations": observations, "next_observations": derived})
+
+    for rows in (np.array([5]), np.array([-1]), np.array([2, 2])):
+        with pytest.raises(checkpoint.CheckpointError, match="out of range or repeated"):
+            restore(rows.astype(np.int64), np.zeros((len(rows), 1, 2), dtype=np.float32))
+    with pytest.raises(checkpoint.CheckpointError, match="do not fit"):
+        restore(np.array([1], dtype=np.int64), np.zeros((1, 1, 3), dtype=np.float32))
+    with pytest.raises(checkpoint.CheckpointError, match="do not fit"):
+        restore(np.array([1], dtype=np.int64), np.zeros((1, 1, 2), dtype=np.float64))
+    with pytest.raises(checkpoint.CheckpointError, match="malformed"):
+        restore(np.array([1.0]), np.zeros((1, 1, 2), dtype=np.float32))
