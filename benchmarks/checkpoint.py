@@ -31,6 +31,7 @@ import json
 import os
 import random
 import time
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -163,9 +164,9 @@ def _object_state(obj: Any, rows: int | None = None, nested: bool = True) -> dic
 
 def _set_object_state(obj: Any, state: dict[str, Any], where: str) -> None:
     for name, value in state.items():
-        if not hasattr(obj, name):
+        if not isinstance(name, str) or name not in vars(obj):  # an instance's own: never a class constant
             raise CheckpointError(f"{where} has no attribute {name!r}")
-        current = getattr(obj, name)
+        current = vars(obj)[name]
         if isinstance(current, np.ndarray):
             if not isinstance(value, np.ndarray) or value.dtype != current.dtype:
                 raise CheckpointError(f"{where}.{name}: the saved array is not of dtype {current.dtype}")
@@ -177,9 +178,21 @@ def _set_object_state(obj: Any, state: dict[str, Any], where: str) -> None:
         elif isinstance(value, dict) and "object" in value:
             _set_object_state(current, value["object"], f"{where}.{name}")
         elif _is_scalar(current) or current is None:
+            if not _fits(current, value):
+                raise CheckpointError(f"{where}.{name}: a saved {type(value).__name__} for a {type(current).__name__}")
             setattr(obj, name, value)
         else:
             raise CheckpointError(f"{where}.{name}: cannot restore a {type(current).__name__}")
+
+
+def _fits(current: Any, value: Any) -> bool:
+    """Whether a saved scalar may replace ``current``: a number for a number (or for None: a counter not yet set),
+    a bool for a bool, None for anything; never a string, a list or a mapping."""
+    if value is None:
+        return True
+    if isinstance(current, (bool, np.bool_)) or isinstance(value, bool):
+        return isinstance(current, (bool, np.bool_)) and isinstance(value, bool)
+    return type(value) in (int, float) and (current is None or _is_scalar(current))
 
 
 def _generators(model: Any, eval_env: Any) -> dict[str, np.random.Generator]:
@@ -331,13 +344,61 @@ def read_meta(path: Path) -> dict[str, Any]:
         raise CheckpointError(f"{path} cannot be read: {error}") from error
 
 
-def load(path: Path, job: tuple) -> dict[str, Any]:
-    """A checkpoint's run state, checked to be of ``job``."""
+#: Room in a checkpoint, past the replay buffer and the model's tensors, for the learning curve, the counters and
+#: the RNG states (a few kB in every suite's runs).
+SLACK_BYTES = 64 * 2**20
+
+
+def size_bound(model: Any) -> int:
+    """The most bytes a checkpoint of ``model``'s run can unpack to: its replay buffer's arrays (with the package's
+    buffer internals), eight times its modules' tensors (the modules, the Adam moments of their optimizers, with
+    room to spare), and :data:`SLACK_BYTES`. :func:`load` refuses a file whose arrays declare more, before it
+    decompresses any: a small compressed file cannot make the runner allocate more than the run itself would."""
+    buffer = model.replay_buffer
+    arrays = [value for value in vars(buffer).values() if isinstance(value, np.ndarray)]
+    for value in vars(buffer).values():
+        if type(value).__module__.startswith("sb3_maxent."):
+            arrays += [inner for inner in vars(value).values() if isinstance(inner, np.ndarray)]
+    state_dicts, _ = model._get_torch_save_params()
+    tensors = 0
+    for name in state_dicts:
+        module = recursive_getattr(model, name)
+        if isinstance(module, th.nn.Module):
+            tensors += sum(t.numel() * t.element_size() for t in module.state_dict().values())
+    return sum(array.nbytes for array in arrays) + 8 * tensors + SLACK_BYTES
+
+
+def _declared_bytes(data: Any) -> int:
+    """The bytes an ``.npz``'s members declare in their headers (shape times item size), read without
+    decompressing their data; object arrays (pickles) are refused."""
+    total = 0
+    for name in data.files:
+        with data.zip.open(f"{name}.npy") as member:
+            version = np.lib.format.read_magic(member)
+            if version == (1, 0):
+                shape, _, dtype = np.lib.format.read_array_header_1_0(member)
+            elif version == (2, 0):
+                shape, _, dtype = np.lib.format.read_array_header_2_0(member)
+            else:
+                raise ValueError(f"member {name!r} is of .npy version {version}")
+        if dtype.hasobject:
+            raise ValueError(f"member {name!r} is an object array")
+        if any(extent < 0 for extent in shape):
+            raise ValueError(f"member {name!r} has a negative extent")
+        total += int(np.prod(shape, dtype=object)) * dtype.itemsize
+    return total
+
+
+def load(path: Path, job: tuple, max_bytes: int | None = None) -> dict[str, Any]:
+    """A checkpoint's run state, checked to be of ``job``; with ``max_bytes`` (:func:`size_bound`), a file whose
+    arrays would unpack to more is refused before any is read."""
     try:
         with np.load(path, allow_pickle=False) as data:
+            if max_bytes is not None and (declared := _declared_bytes(data)) > max_bytes:
+                raise CheckpointError(f"{path} declares {declared} bytes of arrays, more than this run's {max_bytes}")
             meta = json.loads(str(data["meta"]))
             arrays = {name: data[name] for name in data.files if name != "meta"}
-    except (OSError, ValueError, KeyError) as error:  # ValueError: not an npz, or an object array (a pickle)
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as error:  # ValueError: not an npz, or a pickle
         raise CheckpointError(f"{path} cannot be read: {error}") from error
     if meta.get("format") not in _READABLE_FORMATS:
         raise CheckpointError(f"{path} is of format {meta.get('format')!r}, not one of {_READABLE_FORMATS}")

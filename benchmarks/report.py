@@ -850,8 +850,8 @@ def page(out: Path, random_scores: dict[str, float], figures_folder: Path, page_
         "score. A run cut short (a session's end, a killed process) resumes from its checkpoint, taken every 10 "
         "minutes: weights, optimizers, replay buffer, counters and RNG states come back, and a new episode starts "
         "where the simulator's state was lost (the cut is stored as a truncation); each CSV's `resumed` column "
-        f"counts its resumes. {resumed_summary(runs)} Checkpoints are not committed, so a run resumes only where its "
-        "results folder is kept. "
+        f"counts its resumes. {resumed_summary(runs)} A run longer than a session keeps its checkpoints in "
+        "`benchmarks/checkpoints/`, committed when the session ends, and the next session resumes it from there. "
         "Aggregates: rliable's IQM and optimality gap with 95% stratified bootstrap CIs "
         f"({reps} resamples) and the probability of improvement over the baseline.",
         "",

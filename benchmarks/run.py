@@ -29,10 +29,13 @@ Runs go part by part (the suite's ``parts``), then seed by seed, task by task: a
 whole seeds of the first comparisons. A run in progress writes a checkpoint, ``<csv stem>.ckpt.npz``, every 10
 minutes (:mod:`benchmarks.checkpoint`: data only, never unpickled), and a run started again resumes from it, so a
 run longer than a session, or one whose process was killed, loses at most those minutes; its CSV counts the resumes
-(``resumed``). Checkpoints are untracked files (``.gitignore``; about 10 MB for a PyBullet run at 40k steps, since
-they hold the replay buffer), so a run resumes only where the results folder outlives its process: on a machine whose
-working tree is not kept between sessions, a run longer than a session never ends unless ``--checkpoint-dir``
-names a folder outside the working tree (the checkpoints then go there, at their CSVs' relative paths). To stop
+(``resumed``). Beside the CSVs, checkpoints are untracked files (``.gitignore``), so a run resumes only where the
+results folder outlives its process. ``--checkpoint-dir`` puts them in another folder, at their CSVs' relative
+paths. This project's runs longer than a session use ``--checkpoint-dir benchmarks/checkpoints``, a tracked folder
+whose checkpoints are committed when a session ends, since a session's working tree is not kept otherwise: the
+next session's runner resumes from them. They hold the replay buffer, compressed, with each next observation
+kept only where it is not the next row's observation (a 1M-step PyBullet run's checkpoint holds a 300k-row
+buffer: tens of MB); a run deletes its checkpoint when its CSV is written. To stop
 without losing even that, create ``<out>/STOP``: every runner on that folder finishes the runs it has started and
 starts no other (delete the file to go on).
 A ``precision="bf16"`` variant is not started where bfloat16 has no hardware (a CPU without AMX or AVX-512 BF16):
@@ -267,7 +270,8 @@ def train(
         resume = checkpointed and saved.exists()
         if resume:
             try:
-                checkpoint.restore_run_state(model, curve, checkpoint.load(saved, identity))
+                state = checkpoint.load(saved, identity, max_bytes=checkpoint.size_bound(model))
+                checkpoint.restore_run_state(model, curve, state)
             except checkpoint.CheckpointError as error:  # the file is kept: deleting it is the user's call
                 raise RuntimeError(
                     f"cannot resume from {saved}: {error} (delete it to start the run afresh)"

@@ -235,3 +235,41 @@ def test_saved_next_observation_rows_are_checked_before_use():
         restore(np.array([1], dtype=np.int64), np.zeros((1, 1, 2), dtype=np.float64))
     with pytest.raises(checkpoint.CheckpointError, match="malformed"):
         restore(np.array([1.0]), np.zeros((1, 1, 2), dtype=np.float32))
+
+
+def test_a_checkpoint_declaring_more_than_the_run_holds_is_refused_before_it_is_unpacked(tmp_path):
+    """A compressed member can unpack to far more than its file's size: each member's header is read first and
+    the total held to the run's own size (``size_bound``), so no such array is ever allocated."""
+    import zipfile
+
+    path = tmp_path / "bomb.ckpt.npz"
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        with archive.open("meta.npy", "w") as member:
+            np.lib.format.write_array(member, np.array(json.dumps({"format": 2, "job": [], "state": {}})))
+        with archive.open("a0.npy", "w") as member:
+            header = {"descr": "<f4", "fortran_order": False, "shape": (10**12,)}
+            np.lib.format.write_array_header_1_0(member, header)
+            member.write(b"\0" * 64)
+    with pytest.raises(checkpoint.CheckpointError, match="declares 4000000000"):
+        checkpoint.load(path, (), max_bytes=10**6)
+    model = SAC("MlpPolicy", "Pendulum-v1", buffer_size=1000, policy_kwargs={"net_arch": [8]}, device="cpu")
+    assert checkpoint.SLACK_BYTES < checkpoint.size_bound(model) < checkpoint.SLACK_BYTES + 10**6
+
+
+def test_a_checkpoint_sets_only_an_instances_own_numbers_and_flags():
+    """A file cannot set a class constant (an instance attribute shadowing it), nor put a string, a list or a
+    mapping where the run holds a number, a flag or None."""
+
+    class Holder:
+        CONSTANT = 1
+
+        def __init__(self):
+            self.count, self.rate, self.flag, self.unset = 0, 0.5, True, None
+
+    holder = Holder()
+    checkpoint._set_object_state(holder, {"count": 7, "rate": 1, "flag": False, "unset": 3}, "holder")
+    assert (holder.count, holder.rate, holder.flag, holder.unset) == (7, 1, False, 3)
+    for state in ({"CONSTANT": 2}, {"count": "7"}, {"flag": 1}, {"count": True}, {"unset": [1]}, {"rate": {}}):
+        with pytest.raises(checkpoint.CheckpointError):
+            checkpoint._set_object_state(holder, state, "holder")
+    assert "CONSTANT" not in vars(holder) and holder.count == 7
