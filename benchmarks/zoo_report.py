@@ -19,10 +19,13 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.run import Job, slug
+from benchmarks import checkpoint
+from benchmarks.run import Job, checkpoint_file, slug
 from benchmarks.suites import RESULTS_DIR, SUITES, Suite, variant_names
 
 PAGE = Path("docs/results/zoo_benchmark.md")
+#: where this project's long runs keep their checkpoints (``benchmarks.run --checkpoint-dir``)
+CHECKPOINTS = Path("benchmarks/checkpoints")
 FIGURES = Path("docs/_static/benchmark")
 SUITE = "zoo"
 #: how each variant is named in the table's algorithm column: its zoo key, as ``sb3-maxent train --algo`` takes it
@@ -49,28 +52,63 @@ def read_run(path: Path) -> dict[str, Any] | None:
     }
 
 
+def in_progress(job: Job, out: Path, checkpoint_dir: Path | None) -> dict[str, Any] | None:
+    """How far an unfinished run has come by its checkpoint (in ``checkpoint_dir``, else beside its CSV): the
+    step and the training CPU-hours so far, read from the checkpoint's JSON part only; None where there is none."""
+    for folder in (checkpoint_dir, None):
+        path = checkpoint_file(job, out, folder)
+        if not path.is_file():
+            continue
+        try:
+            meta = checkpoint.read_meta(path)
+            entries = dict(meta["state"]["dict"])
+            curve = checkpoint.decode(entries["curve"], {})
+            return {"step": int(meta["step"]), "cpu_hours": float(curve["cpu"]) / 3600}
+        except (checkpoint.CheckpointError, KeyError, TypeError, ValueError):
+            return None
+    return None
+
+
 def first_reached(steps: list[int], returns: list[float], score: float) -> int | None:
     """The first evaluation step whose mean return is at least ``score`` (None: never)."""
     return next((step for step, value in zip(steps, returns, strict=True) if value >= score), None)
 
 
-def rows(out: Path, suite: Suite) -> list[dict[str, Any]]:
-    """One row per (variant, task) that the suite plans, with its finished seeds."""
+def rows(out: Path, suite: Suite, checkpoint_dir: Path | None = None) -> list[dict[str, Any]]:
+    """One row per (variant, task) that the suite plans, with its finished seeds and, for the others, how far
+    their checkpoints have come."""
     table = []
     for name in variant_names(suite, None):
         for env_id, budget in suite.tasks.items():
             if not suite.runs_on(name, env_id):
                 continue
             seeds = suite.seeds[env_id]
-            runs = {seed: read_run(Job(SUITE, name, env_id, seed, budget).path(out)) for seed in seeds}
-            table.append({"variant": name, "env_id": env_id, "budget": budget, "seeds": seeds, "runs": runs})
+            jobs = {seed: Job(SUITE, name, env_id, seed, budget) for seed in seeds}
+            runs = {seed: read_run(job.path(out)) for seed, job in jobs.items()}
+            progress = {seed: in_progress(job, out, checkpoint_dir) for seed, job in jobs.items() if runs[seed] is None}
+            table.append(
+                {
+                    "variant": name,
+                    "env_id": env_id,
+                    "budget": budget,
+                    "seeds": seeds,
+                    "runs": runs,
+                    "progress": progress,
+                }
+            )
     return table
 
 
 def _cell(row: dict[str, Any], reference: float) -> list[str]:
     done = {seed: run for seed, run in row["runs"].items() if run is not None}
     if not done:
-        return ["not yet trained to its budget", f"{row['budget'] / 1e6:g}M", "0", "—", "—"]
+        going = [
+            f"seed {seed} at {info['step'] / 1e3:.0f}k steps, {info['cpu_hours']:.1f} CPU-hours so far"
+            for seed, info in row.get("progress", {}).items()
+            if info is not None
+        ]
+        status = "not yet trained to its budget" + (f" ({'; '.join(going)})" if going else "")
+        return [status, f"{row['budget'] / 1e6:g}M", "0", "—", "—"]
     means = [run["mean"] for run in done.values()]
     if len(done) == 1:
         run = next(iter(done.values()))
@@ -140,7 +178,9 @@ def curve_figure(out: Path, suite: Suite, env_id: str, folder: Path) -> Path | N
     return path
 
 
-def page(out: Path = RESULTS_DIR, page_path: Path = PAGE, figures: Path = FIGURES) -> str:
+def page(
+    out: Path = RESULTS_DIR, page_path: Path = PAGE, figures: Path = FIGURES, checkpoint_dir: Path | None = CHECKPOINTS
+) -> str:
     suite = SUITES[SUITE]
     lines = [
         "# Zoo benchmark: the package's entries at their own budget",
@@ -165,7 +205,8 @@ def page(out: Path = RESULTS_DIR, page_path: Path = PAGE, figures: Path = FIGURE
         figure = curve_figure(out, suite, env_id, figures)
         if figure is not None:
             figure_paths[env_id] = figure
-    for row in rows(out, suite):
+    table = rows(out, suite, checkpoint_dir)
+    for row in table:
         env_id = row["env_id"]
         reference = suite.reference[env_id]
         score, steps, seeds, reached, hours = _cell(row, reference)
@@ -179,7 +220,7 @@ def page(out: Path = RESULTS_DIR, page_path: Path = PAGE, figures: Path = FIGURE
             f"| {ALGO_KEYS.get(row['variant'], row['variant'])} | {env_id} | {score} | {steps} | {seeds} | {reached} | "
             f"{hours} | {curve} | {csvs or '—'} |"
         )
-    covered = {(ALGO_KEYS.get(row["variant"]), row["env_id"]) for row in rows(out, suite)}
+    covered = {(ALGO_KEYS.get(row["variant"]), row["env_id"]) for row in table}
     for key, env_id, budget in shipped_entries():
         if (key, env_id) not in covered:
             lines.append(
@@ -191,8 +232,10 @@ def page(out: Path = RESULTS_DIR, page_path: Path = PAGE, figures: Path = FIGURE
         + ", ".join(f"{env_id} {score}" for env_id, score in suite.reference.items())
         + ".",
         "",
-        "A row without a score has not been trained to its budget: `python -m benchmarks.run --suite zoo --list` "
-        "shows how far each run has come.",
+        "A row without a score has not been trained to its budget. Where its run is under way, the row gives the "
+        "step and CPU-hours of the run's last checkpoint (`benchmarks/checkpoints/`, committed at each session's "
+        "end; `python -m benchmarks.run --suite zoo --list --checkpoint-dir benchmarks/checkpoints` shows the step "
+        "a running process has reached), never a return.",
     ]
     for figure in figure_paths.values():
         lines += ["", f"![{figure.stem}](../_static/benchmark/{figure.name})"]
@@ -206,8 +249,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=RESULTS_DIR, help="the runner's results folder")
     parser.add_argument("--page", type=Path, default=PAGE)
     parser.add_argument("--figures", type=Path, default=FIGURES)
+    parser.add_argument(
+        "--checkpoint-dir", type=Path, default=CHECKPOINTS, help="where unfinished runs keep their checkpoints"
+    )
     args = parser.parse_args(argv)
-    page(args.out, args.page, args.figures)
+    page(args.out, args.page, args.figures, args.checkpoint_dir)
     print(args.page)
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch as th
 
-from benchmarks import aggregation, claims, report, run
+from benchmarks import aggregation, checkpoint, claims, report, run
 from benchmarks.suites import SUITES, Suite, Variant, variant_names
 from sb3_maxent import SACD
 
@@ -700,11 +700,21 @@ def test_the_zoo_table_lists_untrained_entries_without_a_score_and_finished_runs
         row.update(step=step, return_mean=value, return_std=12.5, cpu_seconds=36_000.0, resumed=2)
         lines.append(",".join(str(row[field]) for field in run.FIELDS))
     path.write_text("\n".join(lines) + "\n")
-    text = zoo_report.page(tmp_path, tmp_path / "page.md", tmp_path / "figures")
+    going = run.Job("zoo", "sac_per_ere", "AntBulletEnv-v0", 0, 1_000_000)
+    curve = {"rows": [{"step": 350_000, "return_mean": 2000.0}], "cpu": 9360.0, "wall": 9500.0, "resumed": 1}
+    checkpoint.save(
+        run.checkpoint_file(going, tmp_path, tmp_path / "ckpt"),
+        ("zoo", "sac_per_ere", "AntBulletEnv-v0", 0),
+        {"num_timesteps": 352_008, "curve": curve},
+    )
+    text = zoo_report.page(tmp_path, tmp_path / "page.md", tmp_path / "figures", tmp_path / "ckpt")
     hopper = next(line for line in text.splitlines() if line.startswith("| sac_per_ere | HopperBulletEnv-v0 |"))
     assert "2650.0 ± 12.5" in hopper and "900k" in hopper and "10.0" in hopper
     cheetah = next(line for line in text.splitlines() if line.startswith("| sac_per_ere | HalfCheetahBulletEnv-v0 |"))
-    assert "not yet trained to its budget" in cheetah and "±" not in cheetah
+    assert "not yet trained to its budget |" in cheetah and "±" not in cheetah
+    ant = next(line for line in text.splitlines() if line.startswith("| sac_per_ere | AntBulletEnv-v0 |"))
+    assert "not yet trained to its budget (seed 0 at 352k steps, 2.6 CPU-hours so far) |" in ant
+    assert "2000" not in ant  # a run under way shows how far it has come, never a return
     assert "| maxent_sac | HumanoidBulletEnv-v0 | not yet trained to its budget | 20M |" in text
     assert (tmp_path / "figures" / "zoo_hopper.png").is_file()
 
