@@ -271,6 +271,10 @@ def restore_run_state(model: Any, curve: Any, state: dict[str, Any]) -> None:
     model._last_original_obs = None
 
 
+#: rows compared at a time when a checkpoint is written (an Atari buffer holds 28 kB a row)
+_CHUNK_ROWS = 4096
+
+
 def _rows_as_bytes(array: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(array).reshape(len(array), -1).view(np.uint8)
 
@@ -285,12 +289,16 @@ def _shared_next_observations(state: dict[str, Any], full: bool) -> dict[str, An
         return state
     if observations.dtype != next_observations.dtype or observations.shape != next_observations.shape:
         return state
-    following = np.roll(observations, -1, axis=0)
-    differs = np.any(_rows_as_bytes(next_observations) != _rows_as_bytes(following), axis=1)
-    if not full and len(differs):
-        differs[-1] = True  # the newest row's following row is not yet written
-    rows = np.flatnonzero(differs).astype(np.int64)
-    return {**state, "next_observations": {"derived": {"rows": rows, "values": next_observations[rows]}}}
+    count = len(observations)
+    differs = np.ones(count, dtype=bool)  # the newest row's following row is not yet written
+    for start in range(0, count - 1, _CHUNK_ROWS):  # row i against row i + 1, a chunk at a time: no copy of the buffer
+        stop = min(start + _CHUNK_ROWS, count - 1)
+        ahead = _rows_as_bytes(observations[start + 1 : stop + 1])
+        differs[start:stop] = np.any(_rows_as_bytes(next_observations[start:stop]) != ahead, axis=1)
+    if full and count:  # the newest row may sit anywhere; the last row's following row is the first
+        differs[-1] = not np.array_equal(_rows_as_bytes(next_observations[-1:]), _rows_as_bytes(observations[:1]))
+    kept = np.flatnonzero(differs).astype(np.int64)
+    return {**state, "next_observations": {"derived": {"rows": kept, "values": next_observations[kept]}}}
 
 
 def _full_next_observations(state: dict[str, Any]) -> dict[str, Any]:

@@ -30,6 +30,7 @@ default), ``zoo`` (rl_zoo3's PyBullet SAC entry: [400, 300], gSDE, 8 gradient st
 Variants: ``sb3_sac`` (SB3's SAC), ``maxent_sac`` (the defaults: batched critics, fused Adam, frozen critics in
 the actor loss, foreach target update, direct collection sampling, no host syncs or distribution checks in the
 update loop), ``maxent_sac_plain`` (SB3's critic and for-loop Adam: what the other levers give alone),
+``maxent_sac_unbatched`` (the defaults but SB3's critic, one MLP per Q-network),
 ``maxent_sac_bf16`` (the defaults plus ``precision="bf16"``: autocast mixed precision), ``maxent_sac_medium``
 (the defaults plus ``matmul_precision="medium"``: bf16 float32 products only), ``maxent_sac_graph`` and
 ``maxent_sac_graph_bf16`` (the defaults, or bf16, plus ``cuda_graph=True``: each gradient step captured in a CUDA
@@ -148,6 +149,7 @@ VARIANTS = {
     "maxent_sac_plain": Variant(
         "maxent_sac_plain", _maxent(policy_kwargs=dict(batched_critics=False, fused_optimizer=False))
     ),
+    "maxent_sac_unbatched": Variant("maxent_sac_unbatched", _maxent(policy_kwargs=dict(batched_critics=False))),
     "maxent_sac_bf16": Variant("maxent_sac_bf16", _maxent(precision="bf16")),
     "maxent_sac_medium": Variant("maxent_sac_medium", _maxent(matmul_precision="medium")),
     "maxent_sac_graph": Variant("maxent_sac_graph", _maxent(cuda_graph=True)),
