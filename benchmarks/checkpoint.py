@@ -3,8 +3,20 @@
 A run writes ``<csv stem>.ckpt.npz`` every ``CHECKPOINT_S`` seconds of wall time and deletes it when its CSV is
 written; :func:`benchmarks.run.run_job` resumes from it. The file is data only: an ``.npz`` archive read with
 ``allow_pickle=False``, whose arrays hold the tensors and arrays, and whose ``meta`` member is a JSON string for the
-rest. Nothing in it is unpickled, imported or evaluated (the package's rule for every file it reads): a checkpoint
-from elsewhere can at worst fail to load, with :class:`CheckpointError`.
+rest. Nothing in it is unpickled, imported or evaluated (the package's rule for every file it reads), and since the
+project commits its long runs' checkpoints, a checkpoint is read as a file anyone could have written:
+
+- the archive's members are ``meta.npy`` and ``a<n>.npy`` only, plain arrays whose headers are read first: their
+  declared sizes, summed, must fit the run's own (:func:`size_bound`), so a small compressed file cannot make the
+  runner allocate more than the run itself would; each array is referenced once, as the dtype it was stored in;
+- the restore takes the live run as its template (:func:`restore_run_state`): every tensor, array, counter and
+  generator state is checked against the live one's kind, shape and bounds, and every other number or flag must
+  equal the live configuration, before anything is applied; optimizer state is rebuilt from Adam's known entries
+  (never through ``load_state_dict``, whose ``__setstate__`` would see the file's values), numpy's and Python's
+  generator states are tried on throwaway generators first, and only an instance's own attributes are set.
+
+Whatever a file holds, the restore raises :class:`CheckpointError` and changes nothing, or restores a run of the
+live configuration (``tests/test_benchmark_checkpoint.py`` checks this over seeded mutations of a real checkpoint).
 
 A checkpoint is taken between two iterations of SB3's learn loop, at the start of a rollout (the previous
 ``train()`` call is done), and holds:
@@ -28,10 +40,13 @@ the run it would have been; its CSV counts the resumes in the ``resumed`` column
 from __future__ import annotations
 
 import json
+import math
 import os
 import random
+import re
 import time
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +55,8 @@ import torch as th
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.save_util import recursive_getattr
+
+from sb3_maxent.common.buffers import SumTree
 
 #: A run in progress writes its checkpoint this often (seconds of wall time).
 CHECKPOINT_S = 10 * 60
@@ -74,6 +91,11 @@ def unsupported(model: Any) -> str | None:
         return "no replay buffer"
     if not hasattr(model.env, "envs"):
         return f"{type(model.env).__name__} (the environments' generators are reached through DummyVecEnv)"
+    state_dicts, _ = model._get_torch_save_params()
+    for name in state_dicts:
+        target = recursive_getattr(model, name)
+        if isinstance(target, th.optim.Optimizer) and type(target) not in _OPTIMIZERS:
+            return f"{name} is a {type(target).__name__} (a checkpoint rebuilds Adam's state only)"
     return None
 
 
@@ -102,29 +124,62 @@ def encode(value: Any, arrays: dict[str, np.ndarray]) -> Any:
     raise TypeError(f"a checkpoint holds no {type(value).__name__}")
 
 
-def decode(value: Any, arrays: dict[str, np.ndarray]) -> Any:
-    """The inverse of :func:`encode`."""
-    if not isinstance(value, dict):
+#: JSON nesting a checkpoint may use (its deepest value, an optimizer's state entry, sits at depth 8)
+MAX_DEPTH = 32
+#: numpy dtype kinds an array in a checkpoint may have: booleans, integers, floats
+_ARRAY_KINDS = "biuf"
+
+
+def _numpy_dtype(dtype: th.dtype) -> np.dtype:
+    """The dtype a tensor of ``dtype`` is stored as (bfloat16 as float32: numpy has none)."""
+    return np.dtype(np.float32) if dtype == th.bfloat16 else th.empty(0, dtype=dtype).numpy().dtype
+
+
+def decode(value: Any, arrays: dict[str, np.ndarray], _used: set[str] | None = None, _depth: int = 0) -> Any:
+    """The inverse of :func:`encode`, strictly: each entry of one of encode's forms, each array of a stored dtype
+    and referenced once (so that no array is unpacked twice, nor a tensor converted from a wider one), mapping keys
+    strings or integers, and nesting at most :data:`MAX_DEPTH`; anything else is a :class:`CheckpointError`."""
+    used = set() if _used is None else _used
+    if _depth > MAX_DEPTH:
+        raise CheckpointError(f"the checkpoint nests deeper than {MAX_DEPTH}")
+    if value is None or type(value) in (bool, int, float, str):
         return value
+    if not isinstance(value, dict) or len(value) != (2 if "tensor" in value else 1):
+        raise CheckpointError(f"unknown entry {value!r:.80}")
     if "tensor" in value:
-        if value.get("dtype") not in _TORCH_DTYPES:
-            raise CheckpointError(f"unknown tensor dtype {value.get('dtype')!r}")
-        return th.from_numpy(np.array(_array(arrays, value["tensor"]))).to(_TORCH_DTYPES[value["dtype"]])
+        dtype = value.get("dtype")
+        if not isinstance(dtype, str) or dtype not in _TORCH_DTYPES:
+            raise CheckpointError(f"unknown tensor dtype {dtype!r:.80}")
+        array = _take(arrays, value["tensor"], used)
+        if array.dtype != _numpy_dtype(_TORCH_DTYPES[dtype]):
+            raise CheckpointError(f"a {dtype} tensor stored as {array.dtype}")
+        return th.from_numpy(array).to(_TORCH_DTYPES[dtype])
     if "array" in value:
-        return _array(arrays, value["array"])
-    if "dict" in value:
-        return {decode(key, arrays): decode(item, arrays) for key, item in value["dict"]}
-    if "tuple" in value:
-        return tuple(decode(item, arrays) for item in value["tuple"])
-    if "list" in value:
-        return [decode(item, arrays) for item in value["list"]]
-    raise CheckpointError(f"unknown entry {sorted(value)}")
+        return _take(arrays, value["array"], used)
+    kind, items = next(iter(value.items()))
+    if kind not in ("dict", "tuple", "list") or not isinstance(items, list):
+        raise CheckpointError(f"unknown entry {kind!r:.80}")
+    if kind != "dict":
+        decoded = [decode(item, arrays, used, _depth + 1) for item in items]
+        return tuple(decoded) if kind == "tuple" else decoded
+    mapping: dict[Any, Any] = {}
+    for pair in items:
+        if not (isinstance(pair, list) and len(pair) == 2) or type(pair[0]) not in (str, int) or pair[0] in mapping:
+            raise CheckpointError(f"a mapping entry {pair!r:.80} is not a [key, value] pair with a new key")
+        mapping[pair[0]] = decode(pair[1], arrays, used, _depth + 1)
+    return mapping
 
 
-def _array(arrays: dict[str, np.ndarray], name: Any) -> np.ndarray:
-    if name not in arrays:
-        raise CheckpointError(f"array {name!r} is missing")
-    return arrays[name]
+def _take(arrays: dict[str, np.ndarray], name: Any, used: set[str]) -> np.ndarray:
+    if not isinstance(name, str) or name not in arrays:
+        raise CheckpointError(f"array {name!r:.80} is missing")
+    if name in used:
+        raise CheckpointError(f"array {name!r} is referenced twice")
+    array = arrays[name]
+    if array.dtype.kind not in _ARRAY_KINDS or not array.dtype.isnative:
+        raise CheckpointError(f"array {name!r} is of dtype {array.dtype}")
+    used.add(name)
+    return array
 
 
 # --- what a run's state is made of ------------------------------------------------------------------------------
@@ -136,12 +191,6 @@ def _is_scalar(value: Any) -> bool:
 
 def _generator_state(generator: np.random.Generator) -> dict[str, Any]:
     return generator.bit_generator.state
-
-
-def _set_generator_state(generator: np.random.Generator, state: dict[str, Any], where: str) -> None:
-    if not isinstance(state, dict) or state.get("bit_generator") != type(generator.bit_generator).__name__:
-        raise CheckpointError(f"{where}: the saved generator is not a {type(generator.bit_generator).__name__}")
-    generator.bit_generator.state = state
 
 
 def _object_state(obj: Any, rows: int | None = None, nested: bool = True) -> dict[str, Any]:
@@ -160,39 +209,6 @@ def _object_state(obj: Any, rows: int | None = None, nested: bool = True) -> dic
         elif nested and type(value).__module__.startswith("sb3_maxent."):
             state[name] = {"object": _object_state(value)}
     return state
-
-
-def _set_object_state(obj: Any, state: dict[str, Any], where: str) -> None:
-    for name, value in state.items():
-        if not isinstance(name, str) or name not in vars(obj):  # an instance's own: never a class constant
-            raise CheckpointError(f"{where} has no attribute {name!r}")
-        current = vars(obj)[name]
-        if isinstance(current, np.ndarray):
-            if not isinstance(value, np.ndarray) or value.dtype != current.dtype:
-                raise CheckpointError(f"{where}.{name}: the saved array is not of dtype {current.dtype}")
-            if value.shape[1:] != current.shape[1:] or len(value) > len(current):
-                raise CheckpointError(f"{where}.{name}: saved shape {value.shape}, the run's is {current.shape}")
-            current[: len(value)] = value
-        elif isinstance(current, np.random.Generator):
-            _set_generator_state(current, value.get("generator") if isinstance(value, dict) else None, where)
-        elif isinstance(value, dict) and "object" in value:
-            _set_object_state(current, value["object"], f"{where}.{name}")
-        elif _is_scalar(current) or current is None:
-            if not _fits(current, value):
-                raise CheckpointError(f"{where}.{name}: a saved {type(value).__name__} for a {type(current).__name__}")
-            setattr(obj, name, value)
-        else:
-            raise CheckpointError(f"{where}.{name}: cannot restore a {type(current).__name__}")
-
-
-def _fits(current: Any, value: Any) -> bool:
-    """Whether a saved scalar may replace ``current``: a number for a number (or for None: a counter not yet set),
-    a bool for a bool, None for anything; never a string, a list or a mapping."""
-    if value is None:
-        return True
-    if isinstance(current, (bool, np.bool_)) or isinstance(value, bool):
-        return isinstance(current, (bool, np.bool_)) and isinstance(value, bool)
-    return type(value) in (int, float) and (current is None or _is_scalar(current))
 
 
 def _generators(model: Any, eval_env: Any) -> dict[str, np.random.Generator]:
@@ -236,35 +252,404 @@ def run_state(model: Any, curve: Any) -> dict[str, Any]:
     }
 
 
-def restore_run_state(model: Any, curve: Any, state: dict[str, Any]) -> None:
-    """Put a :func:`run_state` back into a model and a learning curve made afresh for the same run, and start a
-    new episode (the cut one is marked truncated in the buffer)."""
-    if state.get("algorithm") != type(model).__name__:
-        raise CheckpointError(f"it is a {state.get('algorithm')} run, not a {type(model).__name__} one")
-    # consume the construction's pending seed: the new episode is drawn from the restored generators below
-    model.env.reset()
-    state_dicts, variables = model._get_torch_save_params()
-    if sorted(state["state_dicts"]) != sorted(state_dicts) or sorted(state["variables"]) != sorted(variables):
-        raise CheckpointError("its modules and optimizers are not this model's")
+# --- restoring: every value checked against the live run's own before any is applied ---------------------------
+
+#: The model's counters a checkpoint restores: SB3's progress (DQN's too) and nothing else. Every other number or
+#: flag a checkpoint holds for the model is the run's configuration and must equal the live model's own; the
+#: restore refuses a checkpoint whose configuration differs.
+MODEL_PROGRESS = frozenset(
+    {
+        "num_timesteps",
+        "_total_timesteps",
+        "_num_timesteps_at_start",
+        "_n_updates",
+        "_episode_num",
+        "_current_progress_remaining",
+        "_n_calls",
+        "exploration_rate",
+    }
+)
+#: set anew by ``learn``, so neither restored nor compared
+MODEL_IGNORED = frozenset({"start_time"})
+#: The replay buffer's counters: SB3's position, ERE's sweep (its update, its length, the rows since the last
+#: sample) and window, the progress the package's buffers anneal by, PER's largest priority and its flags.
+BUFFER_PROGRESS = frozenset(
+    {
+        "pos",
+        "full",
+        "k",
+        "sweep_length",
+        "_rows_since_sample",
+        "last_window",
+        "progress_remaining",
+        "max_priority",
+        "_sampled_since_update",
+        "_warned_never_updated",
+    }
+)
+#: progress counters that are fractions of the run
+_FRACTIONS = frozenset({"_current_progress_remaining", "exploration_rate", "progress_remaining"})
+#: the largest count a checkpoint may hold, and the largest other number (PER's largest priority, raised to its
+#: exponent and summed over the tree, stays finite)
+MAX_COUNT = 2**53
+MAX_NUMBER = 1e30
+#: the optimizers whose state a checkpoint rebuilds (their per-parameter entries are known, not taken from the file)
+_OPTIMIZERS = (th.optim.Adam, th.optim.AdamW)
+#: the bit generators whose state a checkpoint sets, and the bound of each of their integer fields
+_BIT_GENERATORS = {
+    "PCG64": {"state": 2**128, "inc": 2**128, "has_uint32": 2, "uinteger": 2**32},
+    "MT19937": {"pos": 625},
+}
+
+Apply = Callable[[], None]
+
+
+def _fail(where: str, what: str) -> CheckpointError:
+    return CheckpointError(f"{where}: {what}")
+
+
+def _mapping(value: Any, keys: set[str] | frozenset[str], where: str) -> dict[Any, Any]:
+    """``value`` as a mapping of exactly ``keys``."""
+    if not isinstance(value, dict) or set(value) != set(keys):
+        found = sorted(map(str, value)) if isinstance(value, dict) else type(value).__name__
+        raise _fail(where, f"holds {found}, not {sorted(keys)}")
+    return value
+
+
+def _count(value: Any, where: str, upper: int = MAX_COUNT) -> int:
+    if type(value) is not int or not 0 <= value < upper:
+        raise _fail(where, f"{value!r:.40} is not a count below {upper}")
+    return value
+
+
+def _progress(live: Any, saved: Any, name: str, where: str) -> Any:
+    """A counter's saved value: of the live value's kind (None where a counter is not yet set), finite, >= 0."""
+    if isinstance(live, (bool, np.bool_)):
+        if type(saved) is not bool:
+            raise _fail(f"{where}.{name}", f"{saved!r:.40} is not a flag")
+        return saved
+    if saved is None and live is None:
+        return None
+    if isinstance(live, (int, np.integer)) or (live is None and type(saved) is int):
+        return _count(saved, f"{where}.{name}")
+    if type(saved) is not float or not 0 <= saved <= MAX_NUMBER:
+        raise _fail(f"{where}.{name}", f"{saved!r:.40} is not a number from 0 to {MAX_NUMBER:g}")
+    if name in _FRACTIONS and saved > 1:
+        raise _fail(f"{where}.{name}", f"{saved!r:.40} is not a fraction")
+    return saved
+
+
+def _same(live: Any, saved: Any) -> bool:
+    """Whether a saved configuration value is the live one (the same kind and value)."""
+    if isinstance(live, (bool, np.bool_)) or type(saved) is bool:
+        return isinstance(live, (bool, np.bool_)) and type(saved) is bool and bool(live) == saved
+    if live is None or saved is None:
+        return live is None and saved is None
+    return type(saved) in (int, float) and _is_scalar(live) and saved == live
+
+
+def _scalars_plan(obj: Any, saved: dict[Any, Any], where: str, progress: frozenset[str]) -> dict[str, Any]:
+    """The counters to set on ``obj`` from ``saved`` (its scalars: counters checked, configuration compared)."""
+    live = vars(obj)
+    taken = {}
+    for name, value in saved.items():
+        if name in MODEL_IGNORED:
+            continue
+        if name not in live or not (_is_scalar(live[name]) or live[name] is None):
+            raise _fail(where, f"has no number or flag {name!r:.40}")  # never a class constant: vars() only
+        if name in progress:
+            taken[name] = _progress(live[name], value, name, where)
+        elif not _same(live[name], value):
+            raise _fail(f"{where}.{name}", f"saved {value!r:.40}, the run's configuration is {live[name]!r:.40}")
+    missing = sorted(name for name in progress if _is_scalar(live.get(name)) and name not in saved)
+    if missing:
+        raise _fail(where, f"lacks the counters {missing}")
+    return taken
+
+
+def _tensor_like(saved: Any, live: th.Tensor, where: str) -> th.Tensor:
+    if not isinstance(saved, th.Tensor) or saved.shape != live.shape or saved.dtype != live.dtype:
+        described = f"{saved.dtype} {tuple(saved.shape)}" if isinstance(saved, th.Tensor) else type(saved).__name__
+        raise _fail(where, f"saved {described}, the run's is {live.dtype} {tuple(live.shape)}")
+    if saved.is_floating_point() and not bool(th.isfinite(saved).all()):
+        raise _fail(where, "holds a value that is not finite")
+    return saved
+
+
+def _module_plan(module: th.nn.Module, saved: Any, where: str) -> Apply:
+    live = module.state_dict()
+    saved = _mapping(saved, set(live), where)
+    for key, tensor in live.items():
+        _tensor_like(saved[key], tensor, f"{where}.{key}")
+    return lambda: module.load_state_dict(saved)
+
+
+def _optimizer_plan(optimizer: th.optim.Optimizer, saved: Any, where: str) -> Apply:
+    """An Adam optimizer's state rebuilt from the file's tensors: its groups (hyperparameters) must be the live
+    ones, each parameter's entry holds exactly Adam's moments and step, of the parameter's shape; the state is then
+    put in place directly (no ``load_state_dict``, whose ``__setstate__`` would see the file's values)."""
+    if type(optimizer) not in _OPTIMIZERS:
+        raise _fail(where, f"cannot restore a {type(optimizer).__name__}")
+    saved = _mapping(saved, {"state", "param_groups"}, where)
+    live_groups = optimizer.state_dict()["param_groups"]
+    groups = saved["param_groups"]
+    if not isinstance(groups, list) or len(groups) != len(live_groups):
+        raise _fail(where, "its parameter groups are not the run's")
+    for index, (group, live) in enumerate(zip(groups, live_groups, strict=True)):
+        group = _mapping(group, set(live), f"{where}.param_groups[{index}]")
+        for key, value in live.items():  # the learning rate is set again from its schedule at every train()
+            if key != "lr" and group[key] != value:
+                raise _fail(
+                    f"{where}.param_groups[{index}].{key}", f"saved {group[key]!r:.40}, the run's is {value!r:.40}"
+                )
+    params = [(param, group) for group in optimizer.param_groups for param in group["params"]]
+    entries = saved["state"]
+    if not isinstance(entries, dict):
+        raise _fail(f"{where}.state", "is not a mapping")
+    step_dtype = th.float64 if th.get_default_dtype() == th.float64 else th.float32
+    state = {}
+    for index, entry in entries.items():
+        _count(index, f"{where}.state key", len(params))
+        param, group = params[index]
+        moments = ["exp_avg", "exp_avg_sq"] + (["max_exp_avg_sq"] if group.get("amsgrad") else [])
+        entry = _mapping(entry, {"step", *moments}, f"{where}.state[{index}]")
+        step = _tensor_like(entry["step"], th.zeros((), dtype=step_dtype), f"{where}.state[{index}].step")
+        if not (0 <= float(step) < MAX_COUNT and float(step).is_integer()):
+            raise _fail(f"{where}.state[{index}].step", f"{float(step)} is not a count")
+        on_device = group.get("fused") or group.get("capturable")
+        rebuilt = {"step": step.to(param.device if on_device else "cpu")}
+        for name in moments:
+            tensor = _tensor_like(entry[name], param.detach(), f"{where}.state[{index}].{name}")
+            if name != "exp_avg" and bool((tensor < 0).any()):
+                raise _fail(f"{where}.state[{index}].{name}", "holds a negative second moment")
+            rebuilt[name] = tensor.to(param.device)
+        state[param] = rebuilt
+
+    def apply() -> None:
+        optimizer.state.clear()
+        optimizer.state.update(state)
+
+    return apply
+
+
+def _setattrs(obj: Any, values: dict[str, Any]) -> Apply:
+    def apply() -> None:
+        for name, value in values.items():
+            setattr(obj, name, value)
+
+    return apply
+
+
+def _copy(target: th.Tensor, value: th.Tensor) -> Apply:
+    return lambda: target.copy_(value) and None
+
+
+def _array_plan(live: np.ndarray, saved: Any, where: str, rows: int | None) -> Apply:
+    """Rows into a live array: the same dtype and trailing shape; ``rows`` of them for a buffer's arrays of
+    ``buffer_size`` rows, the whole array otherwise."""
+    shape = (rows, *live.shape[1:]) if rows is not None else live.shape
+    if not isinstance(saved, np.ndarray) or saved.dtype != live.dtype or saved.shape != shape:
+        described = f"{saved.dtype} {saved.shape}" if isinstance(saved, np.ndarray) else type(saved).__name__
+        raise _fail(where, f"saved {described}, the run's is {live.dtype} {shape}")
+    if saved.dtype.kind == "f" and not np.isfinite(saved).all():
+        raise _fail(where, "holds a value that is not finite")
+
+    def apply() -> None:
+        live[: len(saved)] = saved
+
+    return apply
+
+
+def _generator_plan(generator: np.random.Generator, saved: Any, where: str) -> Apply:
+    """A numpy generator's state: the live bit generator's kind and fields, each integer within its bound, tried on
+    a throwaway bit generator of the same kind before it is set."""
+    kind = type(generator.bit_generator).__name__
+    if kind not in _BIT_GENERATORS:
+        raise _fail(where, f"cannot restore a {kind} generator")
+    _same_structure(generator.bit_generator.state, saved, where, _BIT_GENERATORS[kind], "")
     try:
-        for name, saved in state["state_dicts"].items():
-            recursive_getattr(model, name).load_state_dict(saved)
-        with th.no_grad():
-            for name, saved in state["variables"].items():
-                recursive_getattr(model, name).copy_(saved)
-    except (RuntimeError, ValueError, KeyError) as error:
-        raise CheckpointError(f"its tensors do not fit this model: {error}") from error
-    _set_object_state(model, state["model"], "model")
-    _set_object_state(model.replay_buffer, _full_next_observations(state["buffer"]), "replay_buffer")
-    curve.set_state(state["curve"])
-    th.set_rng_state(state["rng"]["torch"])
-    np.random.set_state(state["rng"]["numpy"])
-    random.setstate(state["rng"]["random"])
-    generators = _generators(model, curve.eval_env)
-    for name, saved in state["rng"]["generators"].items():
-        if name not in generators:
-            raise CheckpointError(f"the run has no generator {name!r}")
-        _set_generator_state(generators[name], saved, name)
+        type(generator.bit_generator)().state = saved
+    except (TypeError, ValueError, KeyError, OverflowError) as error:
+        raise _fail(where, f"the saved state is refused: {error}") from error
+
+    def apply() -> None:
+        generator.bit_generator.state = saved
+
+    return apply
+
+
+def _same_structure(live: Any, saved: Any, where: str, bounds: dict[str, int], key: str) -> None:
+    """``saved`` has ``live``'s nested keys and kinds: strings equal, arrays of its dtype and shape, integers >= 0
+    and below their field's bound (``bounds``, by the key that holds them)."""
+    if isinstance(live, dict):
+        saved = _mapping(saved, set(live), where)
+        for name, value in live.items():
+            _same_structure(value, saved[name], f"{where}.{name}", bounds, name)
+    elif isinstance(live, str):
+        if saved != live:
+            raise _fail(where, f"saved {saved!r:.40}, the run's is {live!r}")
+    elif isinstance(live, np.ndarray):
+        if not isinstance(saved, np.ndarray) or saved.dtype != live.dtype or saved.shape != live.shape:
+            raise _fail(where, f"is not a {live.dtype} array of shape {live.shape}")
+    elif isinstance(live, (int, np.integer)):
+        _count(saved, where, bounds.get(key, MAX_COUNT))
+    else:
+        raise _fail(where, f"cannot restore a {type(live).__name__}")
+
+
+def _object_plan(obj: Any, saved: Any, where: str, progress: frozenset[str], rows: int | None) -> list[Apply]:
+    """What :func:`_object_state` saved of ``obj``, checked against it: its arrays (all of them), its numbers and
+    flags (:func:`_scalars_plan`), its generators, and the package's objects within it (PER's sum tree)."""
+    if not isinstance(saved, dict):
+        raise _fail(where, "is not a mapping")
+    live = vars(obj)
+    expected_arrays = {name for name, value in live.items() if isinstance(value, np.ndarray)}
+    nested = {name for name, value in live.items() if type(value).__module__.startswith("sb3_maxent.")}
+    generators = {name for name, value in live.items() if isinstance(value, np.random.Generator)}
+    saved_arrays = {name for name, value in saved.items() if isinstance(value, np.ndarray)}
+    if saved_arrays != expected_arrays:
+        raise _fail(where, f"holds the arrays {sorted(saved_arrays)}, the run's are {sorted(expected_arrays)}")
+    actions = []
+    scalars = {}
+    for name, value in saved.items():
+        if name in expected_arrays:
+            leading = (
+                rows if (rows is not None and live[name].ndim and live[name].shape[0] == obj.buffer_size) else None
+            )
+            actions.append(_array_plan(live[name], value, f"{where}.{name}", leading))
+        elif name in nested:
+            inner = _mapping(value, {"object"}, f"{where}.{name}")["object"]
+            actions += _object_plan(live[name], inner, f"{where}.{name}", frozenset(), None)
+        elif name in generators:
+            inner = _mapping(value, {"generator"}, f"{where}.{name}")["generator"]
+            actions.append(_generator_plan(live[name], inner, f"{where}.{name}"))
+        else:
+            scalars[name] = value
+    missing = sorted((nested | generators) - set(saved))
+    if missing:
+        raise _fail(where, f"lacks {missing}")
+    actions.append(_setattrs(obj, _scalars_plan(obj, scalars, where, progress)))
+    if isinstance(obj, SumTree) and not SumTree.consistent(saved["nodes"], obj.capacity):
+        raise _fail(f"{where}.nodes", "is not a sum tree SumTree.set could leave")
+    return actions
+
+
+def _buffer_plan(buffer: ReplayBuffer, saved: Any, num_timesteps: int, where: str) -> list[Apply]:
+    """The replay buffer's rows and counters, consistent with each other and with the run's step: a run of
+    ``num_timesteps`` env steps on ``n_envs`` envs has added ``num_timesteps // n_envs`` rows."""
+    if not isinstance(saved, dict):
+        raise _fail(where, "is not a mapping")
+    saved = _full_next_observations(saved)
+    full = _progress(buffer.full, saved.get("full"), "full", where)
+    pos = _count(saved.get("pos"), f"{where}.pos", buffer.buffer_size)
+    added = num_timesteps // buffer.n_envs
+    if full != (added >= buffer.buffer_size) or pos != added % buffer.buffer_size:
+        raise _fail(where, f"at row {pos} (full: {full}) is not the buffer of a run at step {num_timesteps}")
+    return _object_plan(buffer, saved, where, BUFFER_PROGRESS, buffer.buffer_size if full else pos)
+
+
+def _rng_plan(model: Any, curve: Any, saved: Any) -> list[Apply]:
+    """torch's, numpy's and ``random``'s global states and the run's numpy generators, each checked for its form
+    and tried on a throwaway generator of its kind before it is set."""
+    saved = _mapping(saved, {"torch", "numpy", "random", "generators"}, "rng")
+    torch_state = _tensor_like(saved["torch"], th.get_rng_state(), "rng.torch")
+    try:
+        th.Generator().set_state(torch_state)
+    except RuntimeError as error:
+        raise _fail("rng.torch", f"the saved state is refused: {error}") from error
+    legacy = saved["numpy"]
+    if not (
+        isinstance(legacy, tuple)
+        and len(legacy) == 5
+        and legacy[0] == "MT19937"
+        and isinstance(legacy[1], np.ndarray)
+        and legacy[1].dtype == np.uint32
+        and legacy[1].shape == (624,)
+        and type(legacy[3]) is int
+        and legacy[3] in (0, 1)
+        and type(legacy[4]) is float
+        and math.isfinite(legacy[4])
+    ):
+        raise _fail("rng.numpy", "is not an MT19937 state")
+    _count(legacy[2], "rng.numpy position", 625)
+    python = saved["random"]
+    if not (
+        isinstance(python, tuple)
+        and len(python) == 3
+        and python[0] == 3
+        and isinstance(python[1], tuple)
+        and len(python[1]) == 625
+        and all(type(word) is int and 0 <= word < 2**32 for word in python[1])
+        and (python[2] is None or (type(python[2]) is float and math.isfinite(python[2])))
+    ):
+        raise _fail("rng.random", "is not a Mersenne Twister state of version 3")
+    try:
+        np.random.RandomState().set_state(legacy)
+        random.Random().setstate(python)  # noqa: S311 (a throwaway generator, to try the saved state on)
+    except (TypeError, ValueError, OverflowError) as error:
+        raise _fail("rng", f"a saved state is refused: {error}") from error
+    live = _generators(model, curve.eval_env)
+    generators = _mapping(saved["generators"], set(live), "rng.generators")
+    actions = [_generator_plan(live[name], generators[name], f"rng.generators.{name}") for name in live]
+
+    def apply() -> None:
+        th.set_rng_state(torch_state)
+        np.random.set_state(legacy)
+        random.setstate(python)
+
+    return [*actions, apply]
+
+
+def restore_run_state(model: Any, curve: Any, state: Any, steps: int | None = None) -> None:
+    """Put a :func:`run_state` back into a model and a learning curve made afresh for the same run (of ``steps``
+    env steps), and start a new episode (the cut one is marked truncated in the buffer).
+
+    The live run is the template: every tensor, array, counter and generator state the file holds is checked
+    against the live one's kind, shape and bounds, every other number against the live configuration, before any
+    is applied; a file that fails any check changes nothing and raises :class:`CheckpointError`. Optimizer state is
+    rebuilt (never ``load_state_dict``'s ``__setstate__``); only an instance's own attributes are set."""
+    state = _mapping(
+        state, {"algorithm", "num_timesteps", "state_dicts", "variables", "model", "buffer", "rng", "curve"}, "state"
+    )
+    if state["algorithm"] != type(model).__name__:
+        raise CheckpointError(f"it is a {state['algorithm']!r:.40} run, not a {type(model).__name__} one")
+    num_timesteps = _count(state["num_timesteps"], "num_timesteps", steps if steps is not None else MAX_COUNT)
+    names, variables = model._get_torch_save_params()
+    saved_dicts = _mapping(state["state_dicts"], set(names), "state_dicts")
+    actions: list[Apply] = []
+    for name in names:
+        target = recursive_getattr(model, name)
+        if isinstance(target, th.optim.Optimizer):
+            actions.append(_optimizer_plan(target, saved_dicts[name], name))
+        elif isinstance(target, th.nn.Module):
+            actions.append(_module_plan(target, saved_dicts[name], name))
+        else:
+            raise _fail(name, f"cannot restore a {type(target).__name__}")
+    saved_variables = _mapping(state["variables"], set(variables), "variables")
+    for name in variables:
+        target = recursive_getattr(model, name)
+        value = _tensor_like(saved_variables[name], target.detach(), name)
+        actions.append(_copy(target, value))
+    model_state = state["model"]
+    if not isinstance(model_state, dict):
+        raise _fail("model", "is not a mapping")
+    taken = _scalars_plan(model, model_state, "model", MODEL_PROGRESS)
+    if taken.get("num_timesteps") != num_timesteps:
+        raise _fail("model.num_timesteps", "is not the checkpoint's step")
+    actions.append(_setattrs(model, taken))
+    actions += _buffer_plan(model.replay_buffer, state["buffer"], num_timesteps, "replay_buffer")
+    actions += _rng_plan(model, curve, state["rng"])
+    try:
+        curve_state = curve.checked_state(state["curve"], num_timesteps)
+    except (TypeError, ValueError, KeyError) as error:
+        raise _fail("curve", str(error)) from error
+    # every check has passed: apply, consuming first the construction's pending seed (the new episode is drawn
+    # from the restored generators)
+    model.env.reset()
+    with th.no_grad():
+        for apply in actions:
+            apply()
+    curve.set_state(curve_state)
     mark_cut(model.replay_buffer)
     model._last_obs = model.env.reset()
     model._last_episode_starts = np.ones((model.n_envs,), dtype=bool)
@@ -343,12 +728,74 @@ def save(path: Path, job: tuple, state: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
+#: the members a checkpoint archive holds: its JSON part and its arrays, each a ``.npy`` file
+_MEMBER = re.compile(r"(meta|a[0-9]{1,9})\.npy")
+#: the most bytes a checkpoint's JSON part may declare
+MAX_META_BYTES = 64 * 2**20
+
+
+def _archive(path: Path, max_bytes: int | None) -> tuple[Any, dict[str, int]]:
+    """The opened ``.npz`` and the bytes each member declares in its header, read without unpacking any data: the
+    members must be ``meta.npy`` and ``a<n>.npy`` (no other name, no name twice: nothing numpy would read under
+    another name), plain arrays (no object array, no pickle), of ``.npy`` version 1 or 2, and declare at most
+    ``max_bytes`` in all and :data:`MAX_META_BYTES` for the JSON part."""
+    data = np.load(path, allow_pickle=False)
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise ValueError("it is not an .npz archive")
+    try:
+        names = data.zip.namelist()
+        if (
+            len(set(names)) != len(names)
+            or not all(_MEMBER.fullmatch(name) for name in names)
+            or "meta.npy" not in names
+        ):
+            raise ValueError("its members are not meta.npy and a<n>.npy, each once")
+        declared = {}
+        for name in names:
+            with data.zip.open(name) as member:
+                version = np.lib.format.read_magic(member)
+                if version == (1, 0):
+                    shape, _, dtype = np.lib.format.read_array_header_1_0(member)
+                elif version == (2, 0):
+                    shape, _, dtype = np.lib.format.read_array_header_2_0(member)
+                else:
+                    raise ValueError(f"member {name!r} is of .npy version {version}")
+            if dtype.hasobject:
+                raise ValueError(f"member {name!r} is an object array")
+            if any(extent < 0 for extent in shape):
+                raise ValueError(f"member {name!r} has a negative extent")
+            declared[name[: -len(".npy")]] = int(np.prod(shape, dtype=object)) * dtype.itemsize
+        if declared["meta"] > MAX_META_BYTES:
+            raise ValueError(f"its JSON part declares {declared['meta']} bytes, more than {MAX_META_BYTES}")
+        if max_bytes is not None and sum(declared.values()) > max_bytes:
+            raise ValueError(f"it declares {sum(declared.values())} bytes of arrays, more than this run's {max_bytes}")
+    except BaseException:
+        data.close()
+        raise
+    return data, declared
+
+
+def _refuse_constant(name: str) -> None:
+    raise ValueError(f"JSON constant {name} (a checkpoint's numbers are finite)")
+
+
+def _meta(data: Any) -> dict[str, Any]:
+    meta = json.loads(str(data["meta"]), parse_constant=_refuse_constant)
+    if not isinstance(meta, dict) or type(meta.get("step")) is not int or not isinstance(meta.get("job"), list):
+        raise ValueError("its JSON part is not a checkpoint's (format, job, step, state)")
+    return meta
+
+
+_READ_ERRORS = (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, RecursionError)
+
+
 def read_meta(path: Path) -> dict[str, Any]:
     """The checkpoint's JSON part (its job and step) without its arrays."""
     try:
-        with np.load(path, allow_pickle=False) as data:
-            return json.loads(str(data["meta"]))
-    except (OSError, ValueError, KeyError) as error:
+        data, _ = _archive(path, None)
+        with data:
+            return _meta(data)
+    except _READ_ERRORS as error:
         raise CheckpointError(f"{path} cannot be read: {error}") from error
 
 
@@ -376,42 +823,22 @@ def size_bound(model: Any) -> int:
     return sum(array.nbytes for array in arrays) + 8 * tensors + SLACK_BYTES
 
 
-def _declared_bytes(data: Any) -> int:
-    """The bytes an ``.npz``'s members declare in their headers (shape times item size), read without
-    decompressing their data; object arrays (pickles) are refused."""
-    total = 0
-    for name in data.files:
-        with data.zip.open(f"{name}.npy") as member:
-            version = np.lib.format.read_magic(member)
-            if version == (1, 0):
-                shape, _, dtype = np.lib.format.read_array_header_1_0(member)
-            elif version == (2, 0):
-                shape, _, dtype = np.lib.format.read_array_header_2_0(member)
-            else:
-                raise ValueError(f"member {name!r} is of .npy version {version}")
-        if dtype.hasobject:
-            raise ValueError(f"member {name!r} is an object array")
-        if any(extent < 0 for extent in shape):
-            raise ValueError(f"member {name!r} has a negative extent")
-        total += int(np.prod(shape, dtype=object)) * dtype.itemsize
-    return total
-
-
 def load(path: Path, job: tuple, max_bytes: int | None = None) -> dict[str, Any]:
     """A checkpoint's run state, checked to be of ``job``; with ``max_bytes`` (:func:`size_bound`), a file whose
-    arrays would unpack to more is refused before any is read."""
+    arrays would unpack to more is refused before any is read (:func:`_archive`)."""
     try:
-        with np.load(path, allow_pickle=False) as data:
-            if max_bytes is not None and (declared := _declared_bytes(data)) > max_bytes:
-                raise CheckpointError(f"{path} declares {declared} bytes of arrays, more than this run's {max_bytes}")
-            meta = json.loads(str(data["meta"]))
+        data, _ = _archive(path, max_bytes)
+        with data:
+            meta = _meta(data)
             arrays = {name: data[name] for name in data.files if name != "meta"}
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as error:  # ValueError: not an npz, or a pickle
+    except _READ_ERRORS as error:  # ValueError: not an npz, an object array (a pickle), too large
         raise CheckpointError(f"{path} cannot be read: {error}") from error
     if meta.get("format") not in _READABLE_FORMATS:
-        raise CheckpointError(f"{path} is of format {meta.get('format')!r}, not one of {_READABLE_FORMATS}")
-    if meta.get("job") != list(job):
-        raise CheckpointError(f"{path} is of run {meta.get('job')}, not {list(job)}")
+        raise CheckpointError(f"{path} is of format {meta.get('format')!r:.40}, not one of {_READABLE_FORMATS}")
+    if meta["job"] != list(job):
+        raise CheckpointError(f"{path} is of run {meta['job']!r:.200}, not {list(job)}")
+    if "state" not in meta:
+        raise CheckpointError(f"{path} holds no run state")
     return decode(meta["state"], arrays)
 
 

@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import math
 import multiprocessing
 import os
 import platform
@@ -171,6 +172,32 @@ class LearningCurve(BaseCallback):
         cpu, wall = self.train_times()
         return {"rows": self.rows, "cpu": cpu, "wall": wall, "resumed": self.resumed}
 
+    def checked_state(self, state: Any, num_timesteps: int) -> dict[str, Any]:
+        """A checkpoint's curve (``state()``) checked before it is set: its rows of the CSV's fields, of finite
+        numbers or text, evaluated at increasing steps up to ``num_timesteps``; finite times >= 0; a count of
+        resumes. Raises ``ValueError`` otherwise."""
+        if not isinstance(state, dict) or set(state) != {"rows", "cpu", "wall", "resumed"}:
+            raise ValueError("it is not a learning curve's state")
+        rows, last = state["rows"], 0
+        if not isinstance(rows, list) or len(rows) > num_timesteps // max(self.eval_freq, 1) + 1:
+            raise ValueError("its rows are not a list of at most one per evaluation")
+        for row in rows:
+            if not isinstance(row, dict) or not set(row) <= set(FIELDS):
+                raise ValueError("a row holds a field the CSV does not")
+            for value in row.values():
+                if not (type(value) is str or (type(value) in (int, float) and math.isfinite(value)) or value is None):
+                    raise ValueError(f"a row holds {value!r:.40}")
+            step = row.get("step")
+            if type(step) is not int or not last <= step <= num_timesteps:
+                raise ValueError(f"a row's step {step!r:.40} is not after the last one, up to {num_timesteps}")
+            last = step
+        for name in ("cpu", "wall"):
+            if type(state[name]) not in (int, float) or not 0 <= state[name] < float("inf"):
+                raise ValueError(f"its {name} time {state[name]!r:.40} is not a finite time")
+        if type(state["resumed"]) is not int or not 0 <= state["resumed"] < 10**6:
+            raise ValueError(f"its resumes {state['resumed']!r:.40} are not a count")
+        return state
+
     def set_state(self, state: dict[str, Any]) -> None:
         self.rows = [dict(row) for row in state["rows"]]
         self.cpu_before, self.wall_before = float(state["cpu"]), float(state["wall"])
@@ -271,7 +298,7 @@ def train(
         if resume:
             try:
                 state = checkpoint.load(saved, identity, max_bytes=checkpoint.size_bound(model))
-                checkpoint.restore_run_state(model, curve, state)
+                checkpoint.restore_run_state(model, curve, state, steps)
             except checkpoint.CheckpointError as error:  # the file is kept: deleting it is the user's call
                 raise RuntimeError(
                     f"cannot resume from {saved}: {error} (delete it to start the run afresh)"

@@ -256,20 +256,205 @@ def test_a_checkpoint_declaring_more_than_the_run_holds_is_refused_before_it_is_
     assert checkpoint.SLACK_BYTES < checkpoint.size_bound(model) < checkpoint.SLACK_BYTES + 10**6
 
 
-def test_a_checkpoint_sets_only_an_instances_own_numbers_and_flags():
-    """A file cannot set a class constant (an instance attribute shadowing it), nor put a string, a list or a
-    mapping where the run holds a number, a flag or None."""
+def _per_ere_run(seed=3):
+    model = MaxEntSAC(
+        "MlpPolicy",
+        "Pendulum-v1",
+        replay_buffer_class=PrioritizedEREReplayBuffer,
+        buffer_size=300,
+        learning_starts=60,
+        batch_size=16,
+        train_freq=8,
+        gradient_steps=8,
+        use_sde=True,
+        policy_kwargs=dict(net_arch=[8]),
+        seed=seed,
+    )
+    return model, run.LearningCurve(envs.evaluation_env("Pendulum-v1", seed), 100, 1)
 
-    class Holder:
-        CONSTANT = 1
 
-        def __init__(self):
-            self.count, self.rate, self.flag, self.unset = 0, 0.5, True, None
+def _configuration(model):
+    """Every number and flag of the model and its buffer that a checkpoint must not change."""
+    names = checkpoint.MODEL_PROGRESS | checkpoint.MODEL_IGNORED
+    own = {k: v for k, v in vars(model).items() if checkpoint._is_scalar(v) and k not in names}
+    buffer = {k: v for k, v in vars(model.replay_buffer).items() if checkpoint._is_scalar(v)}
+    return own, {k: v for k, v in buffer.items() if k not in checkpoint.BUFFER_PROGRESS}, model.policy.optimizer_class
 
-    holder = Holder()
-    checkpoint._set_object_state(holder, {"count": 7, "rate": 1, "flag": False, "unset": 3}, "holder")
-    assert (holder.count, holder.rate, holder.flag, holder.unset) == (7, 1, False, 3)
-    for state in ({"CONSTANT": 2}, {"count": "7"}, {"flag": 1}, {"count": True}, {"unset": [1]}, {"rate": {}}):
-        with pytest.raises(checkpoint.CheckpointError):
-            checkpoint._set_object_state(holder, state, "holder")
-    assert "CONSTANT" not in vars(holder) and holder.count == 7
+
+@pytest.fixture(scope="module")
+def saved_run(tmp_path_factory):
+    """A PER+ERE run with gSDE at the zoo's 8 updates every 8 steps, past a full buffer, and its checkpoint's
+    JSON part and arrays."""
+    model, curve = _per_ere_run()
+    model.learn(400, callback=curve)
+    path = tmp_path_factory.mktemp("saved") / "run.ckpt.npz"
+    checkpoint.save(path, ("job",), checkpoint.run_state(model, curve))
+    with np.load(path) as data:
+        meta = json.loads(str(data["meta"]))
+        arrays = {name: data[name] for name in data.files if name != "meta"}
+    return meta, arrays
+
+
+def _restore(meta, arrays, tmp_path, name="run"):
+    path = tmp_path / f"{name}.ckpt.npz"
+    with open(path, "wb") as file:
+        np.savez_compressed(file, meta=np.array(json.dumps(meta)), **arrays)
+    model, curve = _per_ere_run()
+    before = _configuration(model)
+    checkpoint.restore_run_state(model, curve, checkpoint.load(path, ("job",), checkpoint.size_bound(model)), 10**4)
+    return model, before
+
+
+def test_a_zoo_setting_run_past_a_full_buffer_comes_back(saved_run, tmp_path):
+    model, before = _restore(*saved_run, tmp_path)
+    assert model.num_timesteps == 400 and model.replay_buffer.full and model.replay_buffer.pos == 100
+    assert _configuration(model) == before
+    model.learn(16, reset_num_timesteps=False)
+
+
+def _entries(value, path=()):
+    """Every (path, value) of a decoded-JSON tree, a path being the keys and indices down to it."""
+    yield path, value
+    if isinstance(value, dict):
+        for key, item in value.items():
+            yield from _entries(item, (*path, key))
+    elif isinstance(value, list):
+        for index, item in enumerate(value):
+            yield from _entries(item, (*path, index))
+
+
+NASTY = [
+    -1,
+    0,
+    1,
+    2**31,
+    2**64,
+    10**30,
+    0.5,
+    -0.0,
+    1e300,
+    1.5,
+    "x",
+    "torch.float64",
+    None,
+    True,
+    False,
+    [],
+    {},
+    [1, 2],
+    {"array": "a0"},
+    {"tensor": "a0", "dtype": "torch.float64"},
+    {"tensor": "a1", "dtype": "torch.uint8"},
+    {"object": {}},
+    {"dict": [["a", 1]]},
+    {"dict": [[["k"], 1]]},
+    {"list": [{"tensor": "a2", "dtype": "torch.float32"}] * 3},
+    {"tuple": ["MT19937", {"array": "a3"}, 700, 0, 0.0]},
+    {"generator": {}},
+    {"derived": {"rows": 1}},
+]
+
+
+def test_whatever_a_file_holds_the_restore_raises_checkpoint_error_or_leaves_the_configuration_and_trains(
+    saved_run, tmp_path
+):
+    """The property, over 240 seeded mutations of a real checkpoint's JSON part (a value replaced by one of
+    NASTY, a key dropped, a key added): ``load`` and ``restore_run_state`` either raise CheckpointError and
+    nothing else, or restore a run whose configuration (every number and flag that is not a counter, and the
+    optimizer class) is the live one's, which then trains and checkpoints again without an error."""
+    meta, arrays = saved_run
+    paths = [path for path, _ in _entries(meta["state"])]
+    rng = np.random.default_rng(0)
+    refused = restored = 0
+    for trial in range(240):
+        mutated = json.loads(json.dumps(meta))
+        path = paths[int(rng.integers(len(paths)))]
+        parent = mutated["state"]
+        for key in path[:-1]:
+            parent = parent[key]
+        action = int(rng.integers(3)) if path else 0
+        if not path:
+            mutated["state"] = NASTY[int(rng.integers(len(NASTY)))]
+        elif action == 0:
+            parent[path[-1]] = NASTY[int(rng.integers(len(NASTY)))]
+        elif action == 1 and isinstance(parent, dict):
+            del parent[path[-1]]
+        elif isinstance(parent, list):
+            parent.append(NASTY[int(rng.integers(len(NASTY)))])
+        else:
+            parent["extra"] = 1
+        try:
+            model, before = _restore(mutated, arrays, tmp_path)
+        except checkpoint.CheckpointError:
+            refused += 1
+            continue
+        assert _configuration(model) == before, (trial, path)
+        model.learn(16, reset_num_timesteps=False)
+        checkpoint.run_state(model, run.LearningCurve(envs.evaluation_env("Pendulum-v1", 0), 100, 1))
+        restored += 1
+    assert refused and restored  # both branches ran: most mutations are refused, a counter within bounds is not
+
+
+@pytest.mark.parametrize(
+    "where, value, message",
+    [
+        (("model", "gamma"), 0.5, "configuration"),
+        (("model", "policy_aliases"), 1, "has no number or flag"),  # a class attribute: never set from a file
+        (("model", "num_timesteps"), 10**4, "count below 10000"),  # at or past the run's end
+        (("buffer", "pos"), 7, "not the buffer of a run at step"),
+        (("buffer", "max_priority"), 1e31, "number from 0"),
+        (("rng", "numpy"), ["MT19937", "a3", 2147483000, 0, 0.0], "position"),  # numpy would read out of bounds
+    ],
+)
+def test_a_restore_refuses_what_the_run_does_not_hold_before_it_changes_anything(
+    saved_run, tmp_path, where, value, message
+):
+    meta, arrays = saved_run
+    mutated = json.loads(json.dumps(meta))
+    entries = dict(mutated["state"]["dict"])
+    section = entries[where[0]]
+    if where[0] == "rng":
+        pairs = dict(section["dict"])
+        key_array = pairs["numpy"]["tuple"][1]
+        value = {"tuple": [value[0], key_array, *value[2:]]}
+        next(pair for pair in section["dict"] if pair[0] == "numpy")[1] = value
+    elif where[0] == "model" and where[1] == "num_timesteps":
+        next(pair for pair in section["dict"] if pair[0] == where[1])[1] = value
+        next(pair for pair in mutated["state"]["dict"] if pair[0] == "num_timesteps")[1] = value
+    else:
+        pairs = [pair for pair in section["dict"] if pair[0] == where[1]]
+        if pairs:
+            pairs[0][1] = value
+        else:
+            section["dict"].append([where[1], value])
+    with pytest.raises(checkpoint.CheckpointError, match=message):
+        _restore(mutated, arrays, tmp_path)
+
+
+def test_an_archive_member_numpy_would_read_under_another_name_is_refused(saved_run, tmp_path):
+    """numpy's NpzFile also reads a member ``x`` (no ``.npy``) as ``x``: the checkpoint's members are ``meta.npy``
+    and ``a<n>.npy`` only, so no member escapes the size check by its name."""
+    import zipfile
+
+    meta, arrays = saved_run
+    path = tmp_path / "alias.ckpt.npz"
+    with open(path, "wb") as file:
+        np.savez(file, meta=np.array(json.dumps(meta)), **arrays)
+    with zipfile.ZipFile(path, "a") as archive:
+        archive.writestr("a0", b"\x93NUMPY")
+    with pytest.raises(checkpoint.CheckpointError, match="members are not"):
+        checkpoint.load(path, ("job",))
+    with pytest.raises(checkpoint.CheckpointError, match="members are not"):
+        checkpoint.read_meta(path)
+
+
+def test_an_array_is_decoded_once_and_as_the_dtype_it_was_stored_in():
+    arrays = {"a0": np.zeros(4, dtype=np.uint8)}
+    with pytest.raises(checkpoint.CheckpointError, match="referenced twice"):
+        checkpoint.decode({"list": [{"array": "a0"}, {"array": "a0"}]}, arrays)
+    with pytest.raises(checkpoint.CheckpointError, match="stored as uint8"):
+        checkpoint.decode({"tensor": "a0", "dtype": "torch.float64"}, arrays)
+    with pytest.raises(checkpoint.CheckpointError, match="deeper"):
+        checkpoint.decode(json.loads('{"list": [' * 40 + "1" + "]}" * 40), {})
+    with pytest.raises(checkpoint.CheckpointError, match="new key"):
+        checkpoint.decode({"dict": [["a", 1], ["a", 2]]}, {})

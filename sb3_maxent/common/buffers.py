@@ -240,6 +240,17 @@ class SumTree:
     def total(self) -> float:
         return float(self.nodes[1])
 
+    @staticmethod
+    def consistent(nodes: np.ndarray, capacity: int) -> bool:
+        """Whether ``nodes`` is a tree of ``capacity`` leaves that :meth:`set` could leave: finite priorities >= 0,
+        each inner node the sum of its two children, no priority past the capacity (a file's tree is checked so)."""
+        first = 1 << max(1, math.ceil(math.log2(max(capacity, 2))))
+        if not isinstance(nodes, np.ndarray) or nodes.shape != (2 * first,) or nodes.dtype != np.float64:
+            return False
+        if not np.isfinite(nodes).all() or (nodes < 0).any():
+            return False
+        return bool(np.array_equal(nodes[1:first], nodes[2::2] + nodes[3::2]) and not nodes[first + capacity :].any())
+
     def get(self, leaves: np.ndarray) -> np.ndarray:
         return self.nodes[self.first_leaf + leaves]
 

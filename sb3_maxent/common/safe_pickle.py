@@ -760,9 +760,7 @@ def _sum_tree(state: Any, items: list, pairs: list) -> Any:
     if nodes.shape != (2 * tree.first_leaf,) or not np.isfinite(nodes).all() or (nodes < 0).any():
         raise _fail(f"SumTree.nodes must be {2 * tree.first_leaf} finite priorities >= 0")
     nodes = nodes.astype(np.float64)
-    first = tree.first_leaf
-    # as SumTree.set leaves it: each inner node the sum of its two children, no priority past the capacity
-    if not np.array_equal(nodes[1:first], nodes[2::2] + nodes[3::2]) or nodes[first + capacity :].any():
+    if not SumTree.consistent(nodes, capacity):  # as SumTree.set leaves it
         raise _fail("SumTree.nodes must hold each inner node as the sum of its two children, and no leaf past capacity")
     tree.nodes = nodes
     return tree
