@@ -17,6 +17,10 @@ project commits its long runs' checkpoints, a checkpoint is read as a file anyon
 
 Whatever a file holds, the restore raises :class:`CheckpointError` and changes nothing, or restores a run of the
 live configuration (``tests/test_benchmark_checkpoint.py`` checks this over seeded mutations of a real checkpoint).
+What it does not judge is whether the learned values are sensible: weights, Adam's moments and a learned
+temperature are checked for shape, dtype and finiteness, and a file's values can make a run diverge, as any
+weights can; the algorithm's own checks then stop it (a NaN actor, NaN TD errors), as they would a run that
+diverged by itself.
 
 A checkpoint is taken between two iterations of SB3's learn loop, at the start of a rollout (the previous
 ``train()`` call is done), and holds:
@@ -44,8 +48,11 @@ import math
 import os
 import random
 import re
+import stat
 import time
+import tokenize
 import zipfile
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -56,7 +63,7 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.save_util import recursive_getattr
 
-from sb3_maxent.common.buffers import SumTree
+from sb3_maxent.common.buffers import EREReplayBuffer, PrioritizedReplayBuffer, SumTree
 
 #: A run in progress writes its checkpoint this often (seconds of wall time).
 CHECKPOINT_S = 10 * 60
@@ -330,6 +337,8 @@ def _progress(live: Any, saved: Any, name: str, where: str) -> Any:
         return saved
     if saved is None and live is None:
         return None
+    if isinstance(saved, (np.ndarray, th.Tensor)):
+        raise _fail(f"{where}.{name}", "an array where a number is kept")
     if isinstance(live, (int, np.integer)) or (live is None and type(saved) is int):
         return _count(saved, f"{where}.{name}")
     if type(saved) is not float or not 0 <= saved <= MAX_NUMBER:
@@ -398,7 +407,7 @@ def _optimizer_plan(optimizer: th.optim.Optimizer, saved: Any, where: str) -> Ap
     for index, (group, live) in enumerate(zip(groups, live_groups, strict=True)):
         group = _mapping(group, set(live), f"{where}.param_groups[{index}]")
         for key, value in live.items():  # the learning rate is set again from its schedule at every train()
-            if key != "lr" and group[key] != value:
+            if key != "lr" and not _plain_equal(group[key], value):
                 raise _fail(
                     f"{where}.param_groups[{index}].{key}", f"saved {group[key]!r:.40}, the run's is {value!r:.40}"
                 )
@@ -432,6 +441,10 @@ def _optimizer_plan(optimizer: th.optim.Optimizer, saved: Any, where: str) -> Ap
     return apply
 
 
+def _set_generator(generator: np.random.Generator, state: dict[str, Any]) -> None:
+    generator.bit_generator.state = state
+
+
 def _setattrs(obj: Any, values: dict[str, Any]) -> Apply:
     def apply() -> None:
         for name, value in values.items():
@@ -460,22 +473,26 @@ def _array_plan(live: np.ndarray, saved: Any, where: str, rows: int | None) -> A
     return apply
 
 
-def _generator_plan(generator: np.random.Generator, saved: Any, where: str) -> Apply:
-    """A numpy generator's state: the live bit generator's kind and fields, each integer within its bound, tried on
-    a throwaway bit generator of the same kind before it is set."""
+def _checked_generator_state(generator: np.random.Generator, saved: Any, where: str) -> dict[str, Any]:
+    """A numpy generator's saved state: the live bit generator's kind and fields, each integer within its bound
+    (PCG64's increment odd, as PCG64 keeps it), tried on a throwaway bit generator of the same kind, which must then
+    draw numbers that are not all alike (a degenerate state, such as MT19937's all-zero key, draws one value forever,
+    and rejection sampling on it never ends)."""
     kind = type(generator.bit_generator).__name__
     if kind not in _BIT_GENERATORS:
         raise _fail(where, f"cannot restore a {kind} generator")
     _same_structure(generator.bit_generator.state, saved, where, _BIT_GENERATORS[kind], "")
+    if kind == "PCG64" and saved["state"]["inc"] % 2 == 0:
+        raise _fail(where, "PCG64's increment is even")
     try:
-        type(generator.bit_generator)().state = saved
+        throwaway = type(generator.bit_generator)()
+        throwaway.state = saved
+        draws = np.random.Generator(throwaway).integers(0, 2**62, size=16)
     except (TypeError, ValueError, KeyError, OverflowError) as error:
         raise _fail(where, f"the saved state is refused: {error}") from error
-
-    def apply() -> None:
-        generator.bit_generator.state = saved
-
-    return apply
+    if len(set(draws.tolist())) < 2:
+        raise _fail(where, "the saved state is degenerate (its draws are all alike)")
+    return saved
 
 
 def _same_structure(live: Any, saved: Any, where: str, bounds: dict[str, int], key: str) -> None:
@@ -486,7 +503,7 @@ def _same_structure(live: Any, saved: Any, where: str, bounds: dict[str, int], k
         for name, value in live.items():
             _same_structure(value, saved[name], f"{where}.{name}", bounds, name)
     elif isinstance(live, str):
-        if saved != live:
+        if type(saved) is not str or saved != live:
             raise _fail(where, f"saved {saved!r:.40}, the run's is {live!r}")
     elif isinstance(live, np.ndarray):
         if not isinstance(saved, np.ndarray) or saved.dtype != live.dtype or saved.shape != live.shape:
@@ -522,7 +539,8 @@ def _object_plan(obj: Any, saved: Any, where: str, progress: frozenset[str], row
             actions += _object_plan(live[name], inner, f"{where}.{name}", frozenset(), None)
         elif name in generators:
             inner = _mapping(value, {"generator"}, f"{where}.{name}")["generator"]
-            actions.append(_generator_plan(live[name], inner, f"{where}.{name}"))
+            checked = _checked_generator_state(live[name], inner, f"{where}.{name}")
+            actions.append(lambda generator=live[name], checked=checked: _set_generator(generator, checked))
         else:
             scalars[name] = value
     missing = sorted((nested | generators) - set(saved))
@@ -535,32 +553,78 @@ def _object_plan(obj: Any, saved: Any, where: str, progress: frozenset[str], row
 
 
 def _buffer_plan(buffer: ReplayBuffer, saved: Any, num_timesteps: int, where: str) -> list[Apply]:
-    """The replay buffer's rows and counters, consistent with each other and with the run's step: a run of
-    ``num_timesteps`` env steps on ``n_envs`` envs has added ``num_timesteps // n_envs`` rows."""
+    """The replay buffer's rows and counters, consistent with each other and with the run's step (a run of
+    ``num_timesteps`` env steps on ``n_envs`` envs has added ``num_timesteps // n_envs`` rows), and with the
+    invariants of the package's buffers (:func:`_buffer_invariants`)."""
     if not isinstance(saved, dict):
         raise _fail(where, "is not a mapping")
-    saved = _full_next_observations(saved)
     full = _progress(buffer.full, saved.get("full"), "full", where)
     pos = _count(saved.get("pos"), f"{where}.pos", buffer.buffer_size)
     added = num_timesteps // buffer.n_envs
     if full != (added >= buffer.buffer_size) or pos != added % buffer.buffer_size:
         raise _fail(where, f"at row {pos} (full: {full}) is not the buffer of a run at step {num_timesteps}")
-    return _object_plan(buffer, saved, where, BUFFER_PROGRESS, buffer.buffer_size if full else pos)
+    rows = buffer.buffer_size if full else pos
+    observations = buffer.observations
+    if isinstance(observations, np.ndarray):  # checked before the next observations are derived from them
+        _array_plan(observations, saved.get("observations"), f"{where}.observations", rows)
+    saved = _full_next_observations(saved)
+    actions = _object_plan(buffer, saved, where, _buffer_progress(buffer), rows)
+    _buffer_invariants(buffer, saved, rows)
+    return actions
 
 
-def _rng_plan(model: Any, curve: Any, saved: Any) -> list[Apply]:
-    """torch's, numpy's and ``random``'s global states and the run's numpy generators, each checked for its form
-    and tried on a throwaway generator of its kind before it is set."""
+def _buffer_progress(buffer: ReplayBuffer) -> frozenset[str]:
+    """The buffer's counters: ERE's sweep length is one where the sweep is a fixed ``period`` (its setting)."""
+    if isinstance(buffer, EREReplayBuffer) and isinstance(buffer.period, int):
+        return BUFFER_PROGRESS - {"sweep_length"}
+    return BUFFER_PROGRESS
+
+
+def _buffer_invariants(buffer: ReplayBuffer, saved: dict[str, Any], rows: int) -> None:
+    """What ERE's and PER's counters keep true in a run: ERE's sweep has a length once it has sampled; PER's
+    largest priority is at least its initial 1.0, its tree holds a positive priority for each stored transition
+    and none past them."""
+    where = "replay_buffer"
+    unsampled = 1 <= saved.get("_rows_since_sample", 0) <= rows * buffer.n_envs
+    if (
+        isinstance(buffer, EREReplayBuffer)
+        and saved.get("sweep_length") == 0
+        and (saved.get("k") != 0 or not unsampled)
+    ):
+        raise _fail(where, "an ERE sweep of length 0 that has sampled, or has nothing to sample from")
+    if isinstance(buffer, PrioritizedReplayBuffer):
+        if saved.get("max_priority", 1.0) < 1.0:
+            raise _fail(f"{where}.max_priority", "is below the initial priority 1.0")
+        nodes = saved["tree"]["object"]["nodes"]
+        leaves = nodes[buffer.tree.first_leaf :]
+        stored = rows * buffer.n_envs
+        if not (leaves[:stored] > 0).all() or leaves[stored:].any():
+            raise _fail(f"{where}.tree", "is not positive on the stored transitions and zero past them")
+
+
+def _not_degenerate(draws: list[int], where: str) -> None:
+    if len(set(draws)) < 2:
+        raise _fail(where, "the saved state is degenerate (its draws are all alike)")
+
+
+def _rng_plan(model: Any, curve: Any, saved: Any) -> Apply:
+    """torch's, numpy's and ``random``'s global states and the run's numpy generators, each checked for its form,
+    tried on a throwaway generator of its kind, and drawn from there (:func:`_checked_generator_state`), before
+    any is set. The run's generators are fetched again when applied: the first reset of a restore gives the
+    training env a new one. Names for one generator (the action space is the first env's) must hold one state."""
     saved = _mapping(saved, {"torch", "numpy", "random", "generators"}, "rng")
     torch_state = _tensor_like(saved["torch"], th.get_rng_state(), "rng.torch")
     try:
-        th.Generator().set_state(torch_state)
+        throwaway = th.Generator()
+        throwaway.set_state(torch_state)
+        _not_degenerate(th.randint(0, 2**62, (16,), generator=throwaway).tolist(), "rng.torch")
     except RuntimeError as error:
         raise _fail("rng.torch", f"the saved state is refused: {error}") from error
     legacy = saved["numpy"]
     if not (
         isinstance(legacy, tuple)
         and len(legacy) == 5
+        and type(legacy[0]) is str
         and legacy[0] == "MT19937"
         and isinstance(legacy[1], np.ndarray)
         and legacy[1].dtype == np.uint32
@@ -576,6 +640,7 @@ def _rng_plan(model: Any, curve: Any, saved: Any) -> list[Apply]:
     if not (
         isinstance(python, tuple)
         and len(python) == 3
+        and type(python[0]) is int
         and python[0] == 3
         and isinstance(python[1], tuple)
         and len(python[1]) == 625
@@ -584,20 +649,43 @@ def _rng_plan(model: Any, curve: Any, saved: Any) -> list[Apply]:
     ):
         raise _fail("rng.random", "is not a Mersenne Twister state of version 3")
     try:
-        np.random.RandomState().set_state(legacy)
-        random.Random().setstate(python)  # noqa: S311 (a throwaway generator, to try the saved state on)
+        numpy_throwaway = np.random.RandomState()
+        numpy_throwaway.set_state(legacy)
+        _not_degenerate(numpy_throwaway.randint(0, 2**62, size=16, dtype=np.int64).tolist(), "rng.numpy")
+        python_throwaway = random.Random()  # noqa: S311 (a throwaway generator, to try the saved state on)
+        python_throwaway.setstate(python)
+        _not_degenerate([python_throwaway.getrandbits(62) for _ in range(16)], "rng.random")
     except (TypeError, ValueError, OverflowError) as error:
         raise _fail("rng", f"a saved state is refused: {error}") from error
     live = _generators(model, curve.eval_env)
     generators = _mapping(saved["generators"], set(live), "rng.generators")
-    actions = [_generator_plan(live[name], generators[name], f"rng.generators.{name}") for name in live]
+    checked = {name: _checked_generator_state(live[name], generators[name], f"rng.generators.{name}") for name in live}
+    for name, generator in live.items():
+        for other, same in live.items():
+            if same is generator and not _plain_equal(checked[name], checked[other]):
+                raise _fail(f"rng.generators.{name}", f"is one generator with {other}, but holds another state")
 
     def apply() -> None:
         th.set_rng_state(torch_state)
         np.random.set_state(legacy)
         random.setstate(python)
+        for name, generator in _generators(model, curve.eval_env).items():
+            _set_generator(generator, checked[name])
 
-    return [*actions, apply]
+    return apply
+
+
+def _plain_equal(a: Any, b: Any) -> bool:
+    """Equality of two decoded values, arrays compared whole (never an elementwise truth value)."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and np.array_equal(a, b)
+    if isinstance(a, th.Tensor) or isinstance(b, th.Tensor):
+        return isinstance(a, th.Tensor) and isinstance(b, th.Tensor) and a.shape == b.shape and bool(th.equal(a, b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_plain_equal(a[key], b[key]) for key in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return type(a) is type(b) and len(a) == len(b) and all(map(_plain_equal, a, b))
+    return type(a) is type(b) and a == b
 
 
 def restore_run_state(model: Any, curve: Any, state: Any, steps: int | None = None) -> None:
@@ -611,7 +699,7 @@ def restore_run_state(model: Any, curve: Any, state: Any, steps: int | None = No
     state = _mapping(
         state, {"algorithm", "num_timesteps", "state_dicts", "variables", "model", "buffer", "rng", "curve"}, "state"
     )
-    if state["algorithm"] != type(model).__name__:
+    if type(state["algorithm"]) is not str or state["algorithm"] != type(model).__name__:
         raise CheckpointError(f"it is a {state['algorithm']!r:.40} run, not a {type(model).__name__} one")
     num_timesteps = _count(state["num_timesteps"], "num_timesteps", steps if steps is not None else MAX_COUNT)
     names, variables = model._get_torch_save_params()
@@ -629,6 +717,8 @@ def restore_run_state(model: Any, curve: Any, state: Any, steps: int | None = No
     for name in variables:
         target = recursive_getattr(model, name)
         value = _tensor_like(saved_variables[name], target.detach(), name)
+        if not target.requires_grad and not th.equal(value, target.detach()):  # a fixed value: configuration
+            raise _fail(name, "a fixed value that is not the run's")
         actions.append(_copy(target, value))
     model_state = state["model"]
     if not isinstance(model_state, dict):
@@ -638,7 +728,7 @@ def restore_run_state(model: Any, curve: Any, state: Any, steps: int | None = No
         raise _fail("model.num_timesteps", "is not the checkpoint's step")
     actions.append(_setattrs(model, taken))
     actions += _buffer_plan(model.replay_buffer, state["buffer"], num_timesteps, "replay_buffer")
-    actions += _rng_plan(model, curve, state["rng"])
+    actions.append(_rng_plan(model, curve, state["rng"]))
     try:
         curve_state = curve.checked_state(state["curve"], num_timesteps)
     except (TypeError, ValueError, KeyError) as error:
@@ -691,10 +781,14 @@ def _full_next_observations(state: dict[str, Any]) -> dict[str, Any]:
     saved = state.get("next_observations")
     if not (isinstance(saved, dict) and "derived" in saved):
         return state
-    derived, observations = saved["derived"], state.get("observations")
-    if not (isinstance(derived, dict) and isinstance(observations, np.ndarray)):
+    derived = _mapping(saved, {"derived"}, "replay_buffer.next_observations")["derived"]
+    derived, observations = (
+        _mapping(derived, {"rows", "values"}, "replay_buffer.next_observations"),
+        state.get("observations"),
+    )
+    if not (isinstance(observations, np.ndarray) and observations.ndim):
         raise CheckpointError("replay_buffer.next_observations: the saved rows are malformed")
-    rows, values = derived.get("rows"), derived.get("values")
+    rows, values = derived["rows"], derived["values"]
     if not (isinstance(rows, np.ndarray) and isinstance(values, np.ndarray)) or rows.dtype != np.int64:
         raise CheckpointError("replay_buffer.next_observations: the saved rows are malformed")
     if rows.ndim != 1 or values.shape != (len(rows), *observations.shape[1:]) or values.dtype != observations.dtype:
@@ -730,29 +824,30 @@ def save(path: Path, job: tuple, state: dict[str, Any]) -> None:
 
 #: the members a checkpoint archive holds: its JSON part and its arrays, each a ``.npy`` file
 _MEMBER = re.compile(r"(meta|a[0-9]{1,9})\.npy")
-#: the most bytes a checkpoint's JSON part may declare
-MAX_META_BYTES = 64 * 2**20
+#: the most bytes a checkpoint's JSON part may declare (numpy stores 4 bytes a character; a zoo-scale run's is
+#: under 1 MiB)
+MAX_META_BYTES = 4 * 2**20
 
 
 def _archive(path: Path, max_bytes: int | None) -> tuple[Any, dict[str, int]]:
     """The opened ``.npz`` and the bytes each member declares in its header, read without unpacking any data: the
-    members must be ``meta.npy`` and ``a<n>.npy`` (no other name, no name twice: nothing numpy would read under
-    another name), plain arrays (no object array, no pickle), of ``.npy`` version 1 or 2, and declare at most
-    ``max_bytes`` in all and :data:`MAX_META_BYTES` for the JSON part."""
-    data = np.load(path, allow_pickle=False)
-    if not isinstance(data, np.lib.npyio.NpzFile):
-        raise ValueError("it is not an .npz archive")
-    try:
-        names = data.zip.namelist()
-        if (
-            len(set(names)) != len(names)
-            or not all(_MEMBER.fullmatch(name) for name in names)
-            or "meta.npy" not in names
-        ):
+    file must be a regular file (no link, no device), a zip archive whose members are ``meta.npy`` and ``a<n>.npy``
+    (no other name, no name twice: nothing numpy would read under another name), stored or deflated and not
+    encrypted, plain arrays (no object array, no pickle) of ``.npy`` version 1 or 2, declaring at most ``max_bytes``
+    in all and :data:`MAX_META_BYTES` for the JSON part."""
+    if not stat.S_ISREG(os.lstat(path).st_mode):
+        raise ValueError("it is not a regular file")
+    with zipfile.ZipFile(path) as archive:
+        infos = archive.infolist()
+        names = [info.filename for info in infos]
+        if len(set(names)) != len(names) or not all(map(_MEMBER.fullmatch, names)) or "meta.npy" not in names:
             raise ValueError("its members are not meta.npy and a<n>.npy, each once")
+        for info in infos:
+            if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED) or info.flag_bits & 0x1:
+                raise ValueError(f"member {info.filename!r} is neither stored nor deflated, or is encrypted")
         declared = {}
         for name in names:
-            with data.zip.open(name) as member:
+            with archive.open(name) as member:
                 version = np.lib.format.read_magic(member)
                 if version == (1, 0):
                     shape, _, dtype = np.lib.format.read_array_header_1_0(member)
@@ -762,17 +857,16 @@ def _archive(path: Path, max_bytes: int | None) -> tuple[Any, dict[str, int]]:
                     raise ValueError(f"member {name!r} is of .npy version {version}")
             if dtype.hasobject:
                 raise ValueError(f"member {name!r} is an object array")
+            if (dtype.kind != "U" if name == "meta.npy" else dtype.kind not in _ARRAY_KINDS) or not dtype.itemsize:
+                raise ValueError(f"member {name!r} is of dtype {dtype}")
             if any(extent < 0 for extent in shape):
                 raise ValueError(f"member {name!r} has a negative extent")
             declared[name[: -len(".npy")]] = int(np.prod(shape, dtype=object)) * dtype.itemsize
-        if declared["meta"] > MAX_META_BYTES:
-            raise ValueError(f"its JSON part declares {declared['meta']} bytes, more than {MAX_META_BYTES}")
-        if max_bytes is not None and sum(declared.values()) > max_bytes:
-            raise ValueError(f"it declares {sum(declared.values())} bytes of arrays, more than this run's {max_bytes}")
-    except BaseException:
-        data.close()
-        raise
-    return data, declared
+    if declared["meta"] > MAX_META_BYTES:
+        raise ValueError(f"its JSON part declares {declared['meta']} bytes, more than {MAX_META_BYTES}")
+    if max_bytes is not None and sum(declared.values()) > max_bytes:
+        raise ValueError(f"it declares {sum(declared.values())} bytes of arrays, more than this run's {max_bytes}")
+    return np.load(path, allow_pickle=False), declared  # a zip archive: an NpzFile, whose members load lazily
 
 
 def _refuse_constant(name: str) -> None:
@@ -786,7 +880,21 @@ def _meta(data: Any) -> dict[str, Any]:
     return meta
 
 
-_READ_ERRORS = (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, RecursionError)
+#: what reading a malformed archive raises, in zipfile, zlib and numpy's header parser (tokenize, ast)
+_READ_ERRORS = (
+    OSError,
+    ValueError,
+    KeyError,
+    EOFError,
+    zipfile.BadZipFile,
+    zlib.error,
+    NotImplementedError,
+    RuntimeError,
+    tokenize.TokenError,
+    SyntaxError,
+    RecursionError,
+    OverflowError,
+)
 
 
 def read_meta(path: Path) -> dict[str, Any]:
@@ -839,7 +947,11 @@ def load(path: Path, job: tuple, max_bytes: int | None = None) -> dict[str, Any]
         raise CheckpointError(f"{path} is of run {meta['job']!r:.200}, not {list(job)}")
     if "state" not in meta:
         raise CheckpointError(f"{path} holds no run state")
-    return decode(meta["state"], arrays)
+    used: set[str] = set()
+    state = decode(meta["state"], arrays, used)
+    if used != set(arrays):
+        raise CheckpointError(f"{path} holds arrays its state does not name: {sorted(set(arrays) - used)[:5]}")
+    return state
 
 
 class Checkpoints(BaseCallback):

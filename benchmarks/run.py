@@ -50,7 +50,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 import multiprocessing
 import os
 import platform
@@ -103,6 +102,46 @@ FIELDS = [
     "cpu",
     "resumed",
 ]
+
+
+#: the fields of an evaluation's row, as a checkpoint may hold them, and each one's kind: a count, a number, text
+#: (the CPU's name), or a number or "" (a diagnostic the algorithm did not log)
+ROW_KINDS = {
+    "step": "count",
+    "return_mean": "number",
+    "return_std": "number",
+    "cpu_seconds": "number",
+    "env_steps_per_cpu_second": "number",
+    "wall_seconds": "number",
+    "cpu": "text",
+    "resumed": "count",
+    **{key.split("/")[1]: "diagnostic" for key in DIAGNOSTICS},
+}
+#: the longest time a checkpoint's curve may count, in seconds (a year)
+MAX_SECONDS = 365 * 24 * 3600.0
+#: the largest magnitude of a number in a checkpoint's rows
+MAX_ROW_NUMBER = 1e30
+
+
+def _number(value: Any, what: str, bound: float) -> float:
+    if type(value) not in (int, float) or not -bound <= value <= bound:
+        raise ValueError(f"{what} {value!r:.40} is not a number within ±{bound:g}")
+    return float(value)
+
+
+def _row_value(name: str, value: Any) -> Any:
+    kind = ROW_KINDS[name]
+    if kind == "count":
+        if type(value) is not int or not 0 <= value < 2**53:
+            raise ValueError(f"a row's {name} {value!r:.40} is not a count")
+        return value
+    if kind == "text":
+        if type(value) is not str or len(value) > 200:
+            raise ValueError(f"a row's {name} is not a short text")
+        return value
+    if kind == "diagnostic" and value == "" and type(value) is str:
+        return value
+    return _number(value, f"a row's {name}", MAX_ROW_NUMBER)
 
 
 def cpu_model() -> str:
@@ -173,30 +212,27 @@ class LearningCurve(BaseCallback):
         return {"rows": self.rows, "cpu": cpu, "wall": wall, "resumed": self.resumed}
 
     def checked_state(self, state: Any, num_timesteps: int) -> dict[str, Any]:
-        """A checkpoint's curve (``state()``) checked before it is set: its rows of the CSV's fields, of finite
-        numbers or text, evaluated at increasing steps up to ``num_timesteps``; finite times >= 0; a count of
+        """A checkpoint's curve (``state()``), checked and made plain before it is set: rows of :data:`ROW_KINDS`'s
+        fields only (never the run's identity, which the CSV takes from the job), each of its kind, evaluated at
+        increasing steps up to ``num_timesteps``; times in seconds from 0 to :data:`MAX_SECONDS`; a count of
         resumes. Raises ``ValueError`` otherwise."""
         if not isinstance(state, dict) or set(state) != {"rows", "cpu", "wall", "resumed"}:
             raise ValueError("it is not a learning curve's state")
-        rows, last = state["rows"], 0
+        rows, last, checked = state["rows"], 0, []
         if not isinstance(rows, list) or len(rows) > num_timesteps // max(self.eval_freq, 1) + 1:
             raise ValueError("its rows are not a list of at most one per evaluation")
         for row in rows:
-            if not isinstance(row, dict) or not set(row) <= set(FIELDS):
-                raise ValueError("a row holds a field the CSV does not")
-            for value in row.values():
-                if not (type(value) is str or (type(value) in (int, float) and math.isfinite(value)) or value is None):
-                    raise ValueError(f"a row holds {value!r:.40}")
-            step = row.get("step")
-            if type(step) is not int or not last <= step <= num_timesteps:
+            if not isinstance(row, dict) or not set(row) <= set(ROW_KINDS):
+                raise ValueError("a row holds a field other than an evaluation's")
+            checked.append({name: _row_value(name, value) for name, value in row.items()})
+            step = checked[-1].get("step")
+            if step is None or not last <= step <= num_timesteps:
                 raise ValueError(f"a row's step {step!r:.40} is not after the last one, up to {num_timesteps}")
             last = step
-        for name in ("cpu", "wall"):
-            if type(state[name]) not in (int, float) or not 0 <= state[name] < float("inf"):
-                raise ValueError(f"its {name} time {state[name]!r:.40} is not a finite time")
+        times = [_number(state[name], f"its {name} time", MAX_SECONDS) for name in ("cpu", "wall")]
         if type(state["resumed"]) is not int or not 0 <= state["resumed"] < 10**6:
             raise ValueError(f"its resumes {state['resumed']!r:.40} are not a count")
-        return state
+        return {"rows": checked, "cpu": times[0], "wall": times[1], "resumed": state["resumed"]}
 
     def set_state(self, state: dict[str, Any]) -> None:
         self.rows = [dict(row) for row in state["rows"]]

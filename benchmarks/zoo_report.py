@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks import checkpoint
-from benchmarks.run import Job, checkpoint_file, slug
+from benchmarks.run import MAX_SECONDS, Job, checkpoint_file, slug
 from benchmarks.suites import RESULTS_DIR, SUITES, Suite, variant_names
 
 PAGE = Path("docs/results/zoo_benchmark.md")
@@ -62,8 +62,10 @@ def in_progress(job: Job, out: Path, checkpoint_dir: Path | None) -> dict[str, A
         try:
             meta = checkpoint.read_meta(path)
             entries = dict(meta["state"]["dict"])
-            curve = checkpoint.decode(entries["curve"], {})
-            return {"step": int(meta["step"]), "cpu_hours": float(curve["cpu"]) / 3600}
+            cpu = checkpoint.decode(entries["curve"], {})["cpu"]
+            if type(cpu) not in (int, float) or not 0 <= cpu <= MAX_SECONDS:
+                return None
+            return {"step": meta["step"], "cpu_hours": cpu / 3600}
         except (checkpoint.CheckpointError, KeyError, TypeError, ValueError):
             return None
     return None

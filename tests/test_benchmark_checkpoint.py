@@ -458,3 +458,87 @@ def test_an_array_is_decoded_once_and_as_the_dtype_it_was_stored_in():
         checkpoint.decode(json.loads('{"list": [' * 40 + "1" + "]}" * 40), {})
     with pytest.raises(checkpoint.CheckpointError, match="new key"):
         checkpoint.decode({"dict": [["a", 1], ["a", 2]]}, {})
+
+
+def _entry(node, *keys):
+    """The encoded value at ``keys`` in a checkpoint's JSON part (through its ``{"dict": [[key, value], ...]}``)."""
+    for key in keys:
+        node = next(pair for pair in node["dict"] if pair[0] == key)[1]
+    return node
+
+
+def _put(node, value, *keys):
+    parent = _entry(node, *keys[:-1])
+    next(pair for pair in parent["dict"] if pair[0] == keys[-1])[1] = value
+
+
+def _zero_generator(meta):
+    for name in ("action_space", "env0.action_space"):  # one generator under two names
+        state = _entry(meta["state"], "rng", "generators", name, "state")
+        _put(state, 0, "state")
+        _put(state, 0, "inc")
+
+
+@pytest.mark.parametrize(
+    "mutate, message",
+    [
+        (_zero_generator, "increment is even"),  # PCG64 at state 0, increment 0 draws 0 forever
+        (lambda meta: _put(meta["state"], 0.0, "buffer", "max_priority"), "below the initial priority"),
+        (lambda meta: _put(meta["state"], 10**400, "curve", "cpu"), "not a number within"),
+        (lambda meta: _entry(meta["state"], "curve", "rows")["list"][0]["dict"].append(["seed", 4]), "field other"),
+    ],
+)
+def test_a_restore_refuses_states_a_run_never_reaches(saved_run, tmp_path, mutate, message):
+    """Counters and states within their types' bounds that no run reaches, and on which training would fail
+    or never end (a degenerate generator, a zero largest priority), and curve rows that would rewrite the CSV's
+    identity or overflow a float."""
+    meta, arrays = saved_run
+    mutated = json.loads(json.dumps(meta))
+    mutate(mutated)
+    with pytest.raises(checkpoint.CheckpointError, match=message):
+        _restore(mutated, arrays, tmp_path)
+
+
+def test_a_degenerate_generator_state_is_refused_by_its_draws():
+    generator = np.random.default_rng(0)
+    state = np.random.Generator(np.random.MT19937(0)).bit_generator.state
+    state["state"]["key"] = np.zeros(624, dtype=np.uint32)  # MT19937's all-zero key draws 0 forever
+    mt = np.random.Generator(np.random.MT19937(1))
+    with pytest.raises(checkpoint.CheckpointError, match="degenerate"):
+        checkpoint._checked_generator_state(mt, state, "g")
+    assert checkpoint._checked_generator_state(generator, generator.bit_generator.state, "g")
+
+
+def test_a_fixed_temperature_and_unnamed_arrays_are_not_taken_from_a_file(tmp_path):
+    """SB3's SAC at a fixed ent_coef keeps it as a tensor without gradient: the run's setting, which a file must
+    match; and every array in the archive must be one its state names."""
+    model = SAC(
+        "MlpPolicy", "Pendulum-v1", ent_coef=0.1, buffer_size=200, learning_starts=50, policy_kwargs={"net_arch": [8]}
+    )
+    curve = run.LearningCurve(envs.evaluation_env("Pendulum-v1", 0), 100, 1)
+    model.learn(100, callback=curve)
+    state = checkpoint.run_state(model, curve)
+    state["variables"]["ent_coef_tensor"] = th.tensor(-50.0)
+    path = tmp_path / "fixed.ckpt.npz"
+    checkpoint.save(path, ("job",), state)
+    fresh = SAC(
+        "MlpPolicy", "Pendulum-v1", ent_coef=0.1, buffer_size=200, learning_starts=50, policy_kwargs={"net_arch": [8]}
+    )
+    fresh_curve = run.LearningCurve(envs.evaluation_env("Pendulum-v1", 0), 100, 1)
+    with pytest.raises(checkpoint.CheckpointError, match="fixed value"):
+        checkpoint.restore_run_state(fresh, fresh_curve, checkpoint.load(path, ("job",)))
+    assert float(fresh.ent_coef_tensor) == pytest.approx(0.1)
+    with np.load(path) as data:
+        members = {name: data[name] for name in data.files}
+    with open(path, "wb") as file:
+        np.savez(file, **members, a999=np.zeros(3))
+    with pytest.raises(checkpoint.CheckpointError, match="does not name"):
+        checkpoint.load(path, ("job",))
+
+
+def test_a_checkpoint_that_is_not_a_regular_file_is_refused(saved_run, tmp_path):
+    """A committed link (to /dev/stdin, say) is never opened: the runner and --list would wait on it."""
+    link = tmp_path / "link.ckpt.npz"
+    link.symlink_to("/dev/null")
+    with pytest.raises(checkpoint.CheckpointError, match="regular file"):
+        checkpoint.read_meta(link)
