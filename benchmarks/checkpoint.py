@@ -954,18 +954,34 @@ def load(path: Path, job: tuple, max_bytes: int | None = None) -> dict[str, Any]
     return state
 
 
-class Checkpoints(BaseCallback):
-    """Writes the run's checkpoint every ``CHECKPOINT_S`` seconds, at the start of a rollout."""
+#: A file whose appearance (or a newer modification time) asks every run in progress whose checkpoints are in
+#: its folder, or below it, to write its checkpoint at its next rollout start: ``touch <folder>/SAVE_NOW`` before
+#: committing the checkpoints, and none of them is more than a rollout old.
+SAVE_NOW = "SAVE_NOW"
 
-    def __init__(self, path: Path, job: tuple, curve: Any):
+
+class Checkpoints(BaseCallback):
+    """Writes the run's checkpoint every ``CHECKPOINT_S`` seconds, at the start of a rollout, and at the first
+    rollout start after ``request`` (a :data:`SAVE_NOW` file) was created or touched."""
+
+    def __init__(self, path: Path, job: tuple, curve: Any, request: Path | None = None):
         super().__init__()
-        self.path, self.job, self.curve = path, job, curve
+        self.path, self.job, self.curve, self.request = path, job, curve, request
         self.last = time.monotonic()
+        self.answered = self._requested_at()  # a request older than the run is not for it
+
+    def _requested_at(self) -> float:
+        try:
+            return os.stat(self.request).st_mtime if self.request is not None else 0.0
+        except OSError:
+            return 0.0
 
     def _on_rollout_start(self) -> None:
-        if time.monotonic() - self.last >= CHECKPOINT_S and self.model.num_timesteps > 0:
+        requested = self._requested_at()
+        due = time.monotonic() - self.last >= CHECKPOINT_S or requested > self.answered
+        if due and self.model.num_timesteps > 0:
             save(self.path, self.job, run_state(self.model, self.curve))
-            self.last = time.monotonic()
+            self.last, self.answered = time.monotonic(), requested
 
     def _on_step(self) -> bool:
         return True

@@ -37,7 +37,9 @@ next session's runner resumes from them. They hold the replay buffer, compressed
 kept only where it is not the next row's observation (a 1M-step PyBullet run's checkpoint holds a 300k-row
 buffer: tens of MB); a run deletes its checkpoint when its CSV is written. To stop
 without losing even that, create ``<out>/STOP``: every runner on that folder finishes the runs it has started and
-starts no other (delete the file to go on).
+starts no other (delete the file to go on). To commit checkpoints no more than a rollout old, touch
+``<checkpoint folder>/SAVE_NOW`` (``--checkpoint-dir``, else ``<out>``): every run in progress there writes its
+checkpoint at its next rollout start, and goes on.
 A ``precision="bf16"`` variant is not started where bfloat16 has no hardware (a CPU without AMX or AVX-512 BF16):
 there it would train in float32 (:func:`sb3_maxent.common.precision.mixed_precision`) under the bf16 row's name.
 
@@ -318,6 +320,7 @@ def train(
     steps: int,
     saved: Path | None = None,
     identity: tuple | None = None,
+    save_now: Path | None = None,
 ) -> None:
     """Train ``model`` to ``steps`` env steps, ``curve`` evaluating as it goes: every benchmark run trains here.
 
@@ -340,7 +343,7 @@ def train(
                     f"cannot resume from {saved}: {error} (delete it to start the run afresh)"
                 ) from error
         if checkpointed:
-            callbacks.append(checkpoint.Checkpoints(saved, identity, curve))
+            callbacks.append(checkpoint.Checkpoints(saved, identity, curve, save_now))
     if model.num_timesteps < steps:
         model.learn(steps - model.num_timesteps, callback=callbacks, reset_num_timesteps=not resume)
 
@@ -370,7 +373,7 @@ def run_job(
     curve = LearningCurve(eval_env, eval_freq, eval_episodes, claim_file)
     saved = checkpoint_file(job, out, checkpoint_dir)
     identity = (job.suite, job.variant, job.env_id, job.seed, job.steps, eval_freq, eval_episodes)
-    train(model, curve, job.steps, saved, identity)
+    train(model, curve, job.steps, saved, identity, (checkpoint_dir or out) / checkpoint.SAVE_NOW)
     curve.evaluate_last()
     path = job.path(out)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -2,12 +2,14 @@
 
 import csv
 import json
+import os
 
 import numpy as np
 import pytest
 import torch as th
 from sb3_contrib import QRDQN
 from stable_baselines3 import DQN, SAC
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import configure
 
 from benchmarks import checkpoint, envs, run
@@ -542,3 +544,31 @@ def test_a_checkpoint_that_is_not_a_regular_file_is_refused(saved_run, tmp_path)
     link.symlink_to("/dev/null")
     with pytest.raises(checkpoint.CheckpointError, match="regular file"):
         checkpoint.read_meta(link)
+
+
+def test_touching_save_now_makes_a_run_write_its_checkpoint_at_its_next_rollout(tmp_path, monkeypatch):
+    """A request older than the run is not for it; one made while it runs is answered at the next rollout start,
+    once, and the run goes on."""
+    request = tmp_path / checkpoint.SAVE_NOW
+    request.touch()
+    os.utime(request, (1, 1))
+    model, curve = _per_ere_run()
+    saved = tmp_path / "run.ckpt.npz"
+    callback = checkpoint.Checkpoints(saved, ("job",), curve, request)
+
+    class Touch(BaseCallback):
+        def _on_step(self):
+            if self.num_timesteps == 40:
+                os.utime(request, (1e9, 1e9))
+            return True
+
+    writes = []
+    save = checkpoint.save
+
+    def counting(path, job, state):
+        writes.append(state["num_timesteps"])
+        save(path, job, state)
+
+    monkeypatch.setattr(checkpoint, "save", counting)
+    model.learn(120, callback=[curve, Touch(), callback])
+    assert writes == [40] and checkpoint.read_meta(saved)["step"] == 40 and model.num_timesteps == 120
