@@ -8,10 +8,12 @@ project commits its long runs' checkpoints, a checkpoint is read as a file anyon
 
 - the archive's members are ``meta.npy`` and ``a<n>.npy`` only, plain arrays whose headers are read first: their
   declared sizes, summed, must fit the run's own (:func:`size_bound`), so a small compressed file cannot make the
-  runner allocate more than the run itself would; each array is referenced once, as the dtype it was stored in;
+  runner unpack more than the run's own arrays (it holds them beside the live run's while it restores); each
+  array is referenced once, as the dtype it was stored in;
 - the restore takes the live run as its template (:func:`restore_run_state`): every tensor, array, counter and
   generator state is checked against the live one's kind, shape and bounds, and every other number or flag must
-  equal the live configuration, before anything is applied; optimizer state is rebuilt from Adam's known entries
+  equal the live configuration, and the buffer's rows must be ones a run stores (actions within the action
+  space, episode ends 0 or 1), before anything is applied; optimizer state is rebuilt from Adam's known entries
   (never through ``load_state_dict``, whose ``__setstate__`` would see the file's values), numpy's and Python's
   generator states are tried on throwaway generators first, and only an instance's own attributes are set.
 
@@ -43,6 +45,7 @@ the run it would have been; its CSV counts the resumes in the ``resumed`` column
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -53,12 +56,13 @@ import time
 import tokenize
 import zipfile
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.save_util import recursive_getattr
@@ -514,13 +518,15 @@ def _same_structure(live: Any, saved: Any, where: str, bounds: dict[str, int], k
         raise _fail(where, f"cannot restore a {type(live).__name__}")
 
 
-def _object_plan(obj: Any, saved: Any, where: str, progress: frozenset[str], rows: int | None) -> list[Apply]:
+def _object_plan(
+    obj: Any, saved: Any, where: str, progress: frozenset[str], rows: int | None, skip: frozenset[str] = frozenset()
+) -> list[Apply]:
     """What :func:`_object_state` saved of ``obj``, checked against it: its arrays (all of them), its numbers and
     flags (:func:`_scalars_plan`), its generators, and the package's objects within it (PER's sum tree)."""
     if not isinstance(saved, dict):
         raise _fail(where, "is not a mapping")
     live = vars(obj)
-    expected_arrays = {name for name, value in live.items() if isinstance(value, np.ndarray)}
+    expected_arrays = {name for name, value in live.items() if isinstance(value, np.ndarray)} - skip
     nested = {name for name, value in live.items() if type(value).__module__.startswith("sb3_maxent.")}
     generators = {name for name, value in live.items() if isinstance(value, np.random.Generator)}
     saved_arrays = {name for name, value in saved.items() if isinstance(value, np.ndarray)}
@@ -555,7 +561,8 @@ def _object_plan(obj: Any, saved: Any, where: str, progress: frozenset[str], row
 def _buffer_plan(buffer: ReplayBuffer, saved: Any, num_timesteps: int, where: str) -> list[Apply]:
     """The replay buffer's rows and counters, consistent with each other and with the run's step (a run of
     ``num_timesteps`` env steps on ``n_envs`` envs has added ``num_timesteps // n_envs`` rows), and with the
-    invariants of the package's buffers (:func:`_buffer_invariants`)."""
+    invariants of the package's buffers (:func:`_buffer_invariants`). Next observations kept only where they differ
+    from the following row's are checked here and written into the live array when applied, without a copy."""
     if not isinstance(saved, dict):
         raise _fail(where, "is not a mapping")
     full = _progress(buffer.full, saved.get("full"), "full", where)
@@ -564,11 +571,18 @@ def _buffer_plan(buffer: ReplayBuffer, saved: Any, num_timesteps: int, where: st
     if full != (added >= buffer.buffer_size) or pos != added % buffer.buffer_size:
         raise _fail(where, f"at row {pos} (full: {full}) is not the buffer of a run at step {num_timesteps}")
     rows = buffer.buffer_size if full else pos
-    observations = buffer.observations
-    if isinstance(observations, np.ndarray):  # checked before the next observations are derived from them
-        _array_plan(observations, saved.get("observations"), f"{where}.observations", rows)
-    saved = _full_next_observations(saved)
-    actions = _object_plan(buffer, saved, where, _buffer_progress(buffer), rows)
+    actions = []
+    derived = saved.get("next_observations")
+    if isinstance(derived, dict) and isinstance(buffer.next_observations, np.ndarray):
+        observations = saved.get("observations")
+        _array_plan(buffer.observations, observations, f"{where}.observations", rows)  # before rows are derived
+        kept, values = _derived_rows(derived, observations)
+        actions.append(lambda: _write_next_observations(buffer.next_observations, observations, kept, values))
+        saved = {name: value for name, value in saved.items() if name != "next_observations"}
+        skip = frozenset({"next_observations"})
+    else:
+        skip = frozenset()
+    actions += _object_plan(buffer, saved, where, _buffer_progress(buffer), rows, skip)
     _buffer_invariants(buffer, saved, rows)
     return actions
 
@@ -581,16 +595,27 @@ def _buffer_progress(buffer: ReplayBuffer) -> frozenset[str]:
 
 
 def _buffer_invariants(buffer: ReplayBuffer, saved: dict[str, Any], rows: int) -> None:
-    """What ERE's and PER's counters keep true in a run: ERE's sweep has a length once it has sampled; PER's
-    largest priority is at least its initial 1.0, its tree holds a positive priority for each stored transition
-    and none past them."""
+    """What a run keeps true of its stored rows and of ERE's and PER's counters: actions within the action space
+    (SB3 stores a Box action scaled to [-1, 1], a discrete one as its index), episode ends and time limits 0 or 1;
+    ERE's sweep has a length once it has sampled; PER's largest priority is at least its initial 1.0, its tree
+    holds a positive priority for each stored transition and none past them."""
     where = "replay_buffer"
-    unsampled = 1 <= saved.get("_rows_since_sample", 0) <= rows * buffer.n_envs
-    if (
-        isinstance(buffer, EREReplayBuffer)
-        and saved.get("sweep_length") == 0
-        and (saved.get("k") != 0 or not unsampled)
-    ):
+    actions, space = saved.get("actions"), buffer.action_space
+    if isinstance(actions, np.ndarray) and len(actions):
+        if isinstance(space, spaces.Discrete):
+            inside = (actions >= 0).all() and (actions < space.n).all()
+        elif isinstance(space, spaces.Box):
+            inside = (np.abs(actions) <= 1).all()
+        else:
+            raise _fail(f"{where}.actions", f"cannot check actions of a {type(space).__name__} space")
+        if not inside:
+            raise _fail(f"{where}.actions", "holds an action outside the action space")
+    for name in ("dones", "timeouts"):
+        flags = saved.get(name)
+        if isinstance(flags, np.ndarray) and not np.isin(flags, (0, 1)).all():
+            raise _fail(f"{where}.{name}", "holds a value other than 0 and 1")
+    never_sampled = saved.get("k") == 0 and saved.get("_rows_since_sample", 0) >= 1
+    if isinstance(buffer, EREReplayBuffer) and saved.get("sweep_length") == 0 and not never_sampled:
         raise _fail(where, "an ERE sweep of length 0 that has sampled, or has nothing to sample from")
     if isinstance(buffer, PrioritizedReplayBuffer):
         if saved.get("max_priority", 1.0) < 1.0:
@@ -733,9 +758,11 @@ def restore_run_state(model: Any, curve: Any, state: Any, steps: int | None = No
         curve_state = curve.checked_state(state["curve"], num_timesteps)
     except (TypeError, ValueError, KeyError) as error:
         raise _fail("curve", str(error)) from error
-    # every check has passed: apply, consuming first the construction's pending seed (the new episode is drawn
-    # from the restored generators)
+    # every check has passed: apply, consuming first the constructions' pending seeds (the new episodes are drawn
+    # from the restored generators): the training env's, and the evaluation VecEnv's (the Atari suites')
     model.env.reset()
+    if hasattr(curve.eval_env, "envs"):
+        curve.eval_env.reset()
     with th.no_grad():
         for apply in actions:
             apply()
@@ -776,18 +803,10 @@ def _shared_next_observations(state: dict[str, Any], full: bool) -> dict[str, An
     return {**state, "next_observations": {"derived": {"rows": kept, "values": next_observations[kept]}}}
 
 
-def _full_next_observations(state: dict[str, Any]) -> dict[str, Any]:
-    """The inverse of :func:`_shared_next_observations`, with every index and shape checked before use."""
-    saved = state.get("next_observations")
-    if not (isinstance(saved, dict) and "derived" in saved):
-        return state
+def _derived_rows(saved: Any, observations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows :func:`_shared_next_observations` kept and their values, each index and shape checked."""
     derived = _mapping(saved, {"derived"}, "replay_buffer.next_observations")["derived"]
-    derived, observations = (
-        _mapping(derived, {"rows", "values"}, "replay_buffer.next_observations"),
-        state.get("observations"),
-    )
-    if not (isinstance(observations, np.ndarray) and observations.ndim):
-        raise CheckpointError("replay_buffer.next_observations: the saved rows are malformed")
+    derived = _mapping(derived, {"rows", "values"}, "replay_buffer.next_observations")
     rows, values = derived["rows"], derived["values"]
     if not (isinstance(rows, np.ndarray) and isinstance(values, np.ndarray)) or rows.dtype != np.int64:
         raise CheckpointError("replay_buffer.next_observations: the saved rows are malformed")
@@ -795,9 +814,35 @@ def _full_next_observations(state: dict[str, Any]) -> dict[str, Any]:
         raise CheckpointError("replay_buffer.next_observations: the saved rows do not fit the observations")
     if len(rows) and (rows.min() < 0 or rows.max() >= len(observations) or np.any(np.diff(rows) <= 0)):
         raise CheckpointError("replay_buffer.next_observations: a saved row is out of range or repeated")
-    next_observations = np.roll(observations, -1, axis=0)
-    next_observations[rows] = values
-    return {**state, "next_observations": next_observations}
+    if values.dtype.kind == "f" and not np.isfinite(values).all():
+        raise CheckpointError("replay_buffer.next_observations: a saved row is not finite")
+    return rows, values
+
+
+def _write_next_observations(
+    target: np.ndarray, observations: np.ndarray, rows: np.ndarray, values: np.ndarray
+) -> None:
+    """The inverse of :func:`_shared_next_observations`, into ``target``: each row's next observation is the
+    following row's observation (the last row's, the first's), except the saved ``rows``."""
+    count = len(observations)
+    if count:
+        target[: count - 1] = observations[1:]
+        target[count - 1] = observations[0]
+        target[rows] = values
+
+
+def _full_next_observations(state: dict[str, Any]) -> dict[str, Any]:
+    """``state`` with its kept next observations made whole again (a copy of the observations, filled in)."""
+    saved = state.get("next_observations")
+    if not (isinstance(saved, dict) and "derived" in saved):
+        return state
+    observations = state.get("observations")
+    if not (isinstance(observations, np.ndarray) and observations.ndim):
+        raise CheckpointError("replay_buffer.next_observations: the saved rows are malformed")
+    rows, values = _derived_rows(saved, observations)
+    whole = np.empty_like(observations)
+    _write_next_observations(whole, observations, rows, values)
+    return {**state, "next_observations": whole}
 
 
 def mark_cut(buffer: ReplayBuffer) -> None:
@@ -829,54 +874,71 @@ _MEMBER = re.compile(r"(meta|a[0-9]{1,9})\.npy")
 MAX_META_BYTES = 4 * 2**20
 
 
-def _archive(path: Path, max_bytes: int | None) -> tuple[Any, dict[str, int]]:
-    """The opened ``.npz`` and the bytes each member declares in its header, read without unpacking any data: the
-    file must be a regular file (no link, no device), a zip archive whose members are ``meta.npy`` and ``a<n>.npy``
-    (no other name, no name twice: nothing numpy would read under another name), stored or deflated and not
-    encrypted, plain arrays (no object array, no pickle) of ``.npy`` version 1 or 2, declaring at most ``max_bytes``
-    in all and :data:`MAX_META_BYTES` for the JSON part."""
-    if not stat.S_ISREG(os.lstat(path).st_mode):
-        raise ValueError("it is not a regular file")
-    with zipfile.ZipFile(path) as archive:
-        infos = archive.infolist()
-        names = [info.filename for info in infos]
-        if len(set(names)) != len(names) or not all(map(_MEMBER.fullmatch, names)) or "meta.npy" not in names:
-            raise ValueError("its members are not meta.npy and a<n>.npy, each once")
-        for info in infos:
-            if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED) or info.flag_bits & 0x1:
-                raise ValueError(f"member {info.filename!r} is neither stored nor deflated, or is encrypted")
-        declared = {}
-        for name in names:
-            with archive.open(name) as member:
-                version = np.lib.format.read_magic(member)
-                if version == (1, 0):
-                    shape, _, dtype = np.lib.format.read_array_header_1_0(member)
-                elif version == (2, 0):
-                    shape, _, dtype = np.lib.format.read_array_header_2_0(member)
-                else:
-                    raise ValueError(f"member {name!r} is of .npy version {version}")
-            if dtype.hasobject:
-                raise ValueError(f"member {name!r} is an object array")
-            if (dtype.kind != "U" if name == "meta.npy" else dtype.kind not in _ARRAY_KINDS) or not dtype.itemsize:
-                raise ValueError(f"member {name!r} is of dtype {dtype}")
-            if any(extent < 0 for extent in shape):
-                raise ValueError(f"member {name!r} has a negative extent")
-            declared[name[: -len(".npy")]] = int(np.prod(shape, dtype=object)) * dtype.itemsize
-    if declared["meta"] > MAX_META_BYTES:
-        raise ValueError(f"its JSON part declares {declared['meta']} bytes, more than {MAX_META_BYTES}")
-    if max_bytes is not None and sum(declared.values()) > max_bytes:
-        raise ValueError(f"it declares {sum(declared.values())} bytes of arrays, more than this run's {max_bytes}")
-    return np.load(path, allow_pickle=False), declared  # a zip archive: an NpzFile, whose members load lazily
+@contextlib.contextmanager
+def _archive(path: Path, max_bytes: int | None) -> Iterator[Any]:
+    """The opened ``.npz``, read from one opening of the file (no link followed: a regular file only, no device),
+    after the headers of its members were read without unpacking any data: a zip archive whose members are
+    ``meta.npy`` and ``a<n>.npy`` (no other name, no name twice: nothing numpy would read under another name),
+    stored or deflated and not encrypted, of numeric dtypes (text for the JSON part), ``.npy`` version 1 or 2,
+    declaring at most ``max_bytes`` in all and :data:`MAX_META_BYTES` for the JSON part."""
+    descriptor = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
+    with os.fdopen(descriptor, "rb") as file:
+        if not stat.S_ISREG(os.fstat(file.fileno()).st_mode):
+            raise ValueError("it is not a regular file")
+        with zipfile.ZipFile(file) as archive:
+            declared = _declared(archive)
+        if declared["meta"] > MAX_META_BYTES:
+            raise ValueError(f"its JSON part declares {declared['meta']} bytes, more than {MAX_META_BYTES}")
+        if max_bytes is not None and sum(declared.values()) > max_bytes:
+            raise ValueError(f"it declares {sum(declared.values())} bytes of arrays, more than this run's {max_bytes}")
+        file.seek(0)
+        with np.load(file, allow_pickle=False) as data:  # an NpzFile over the same opening, its members lazy
+            yield data
 
 
-def _refuse_constant(name: str) -> None:
+def _declared(archive: zipfile.ZipFile) -> dict[str, int]:
+    """The bytes each member of a checkpoint archive declares (see :func:`_archive`), by member name."""
+    infos = archive.infolist()
+    names = [info.filename for info in infos]
+    if len(set(names)) != len(names) or not all(map(_MEMBER.fullmatch, names)) or "meta.npy" not in names:
+        raise ValueError("its members are not meta.npy and a<n>.npy, each once")
+    for info in infos:
+        if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED) or info.flag_bits & 0x1:
+            raise ValueError(f"member {info.filename!r} is neither stored nor deflated, or is encrypted")
+    declared = {}
+    for name in names:
+        with archive.open(name) as member:
+            version = np.lib.format.read_magic(member)
+            if version == (1, 0):
+                shape, _, dtype = np.lib.format.read_array_header_1_0(member)
+            elif version == (2, 0):
+                shape, _, dtype = np.lib.format.read_array_header_2_0(member)
+            else:
+                raise ValueError(f"member {name!r} is of .npy version {version}")
+        if dtype.hasobject:
+            raise ValueError(f"member {name!r} is an object array")
+        if (dtype.kind != "U" if name == "meta.npy" else dtype.kind not in _ARRAY_KINDS) or not dtype.itemsize:
+            raise ValueError(f"member {name!r} is of dtype {dtype}")
+        if any(extent < 0 for extent in shape):
+            raise ValueError(f"member {name!r} has a negative extent")
+        declared[name[: -len(".npy")]] = int(np.prod(shape, dtype=object)) * dtype.itemsize
+    return declared
+
+
+def _refuse_infinity(name: str) -> float:
+    """JSON's constants: NaN is kept (a diverged run's evaluation row holds it, and the restore's bounds refuse it
+    wherever a number is checked); an infinity is refused."""
+    if name == "NaN":
+        return math.nan
     raise ValueError(f"JSON constant {name} (a checkpoint's numbers are finite)")
 
 
 def _meta(data: Any) -> dict[str, Any]:
-    meta = json.loads(str(data["meta"]), parse_constant=_refuse_constant)
-    if not isinstance(meta, dict) or type(meta.get("step")) is not int or not isinstance(meta.get("job"), list):
+    meta = json.loads(str(data["meta"]), parse_constant=_refuse_infinity)
+    if not isinstance(meta, dict) or not isinstance(meta.get("job"), list):
         raise ValueError("its JSON part is not a checkpoint's (format, job, step, state)")
+    if type(meta.get("step")) is not int or not 0 <= meta["step"] < MAX_COUNT:
+        raise ValueError(f"its step {meta.get('step')!r:.40} is not a count")
     return meta
 
 
@@ -894,14 +956,14 @@ _READ_ERRORS = (
     SyntaxError,
     RecursionError,
     OverflowError,
+    SystemError,  # str() of a text array holding a code point past U+10FFFF
 )
 
 
 def read_meta(path: Path) -> dict[str, Any]:
     """The checkpoint's JSON part (its job and step) without its arrays."""
     try:
-        data, _ = _archive(path, None)
-        with data:
+        with _archive(path, None) as data:
             return _meta(data)
     except _READ_ERRORS as error:
         raise CheckpointError(f"{path} cannot be read: {error}") from error
@@ -935,8 +997,7 @@ def load(path: Path, job: tuple, max_bytes: int | None = None) -> dict[str, Any]
     """A checkpoint's run state, checked to be of ``job``; with ``max_bytes`` (:func:`size_bound`), a file whose
     arrays would unpack to more is refused before any is read (:func:`_archive`)."""
     try:
-        data, _ = _archive(path, max_bytes)
-        with data:
+        with _archive(path, max_bytes) as data:
             meta = _meta(data)
             arrays = {name: data[name] for name in data.files if name != "meta"}
     except _READ_ERRORS as error:  # ValueError: not an npz, an object array (a pickle), too large
@@ -980,7 +1041,11 @@ class Checkpoints(BaseCallback):
         requested = self._requested_at()
         due = time.monotonic() - self.last >= CHECKPOINT_S or requested > self.answered
         if due and self.model.num_timesteps > 0:
+            cpu, wall = time.process_time(), time.perf_counter()
             save(self.path, self.job, run_state(self.model, self.curve))
+            # left out of the training time, as the evaluations are (compressing an Atari buffer takes seconds)
+            self.curve.eval_cpu += time.process_time() - cpu
+            self.curve.eval_wall += time.perf_counter() - wall
             self.last, self.answered = time.monotonic(), requested
 
     def _on_step(self) -> bool:

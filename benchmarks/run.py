@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import math
 import multiprocessing
 import os
 import platform
@@ -143,6 +144,8 @@ def _row_value(name: str, value: Any) -> Any:
         return value
     if kind == "diagnostic" and value == "" and type(value) is str:
         return value
+    if type(value) is float and math.isnan(value):  # a diverged run's evaluation
+        return value
     return _number(value, f"a row's {name}", MAX_ROW_NUMBER)
 
 
@@ -187,8 +190,8 @@ class _LastValues(KVWriter):
 
 class LearningCurve(BaseCallback):
     """Deterministic evaluations every ``eval_freq`` steps on a separately seeded env, with the training CPU time
-    (evaluations left out) and the diagnostics the algorithm logged last. With ``eval_freq`` 0 it only keeps the
-    training time (a study's run that records no curve)."""
+    (evaluations and checkpoint writes left out) and the diagnostics the algorithm logged last. With ``eval_freq``
+    0 it only keeps the training time (a study's run that records no curve)."""
 
     def __init__(self, eval_env: Any, eval_freq: int, n_episodes: int, claim_file: Path | None = None):
         super().__init__()

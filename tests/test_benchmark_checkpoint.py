@@ -297,14 +297,47 @@ def saved_run(tmp_path_factory):
     return meta, arrays
 
 
+def _snapshot(model):
+    """What a refused restore must leave as it was: the weights, the optimizers' state, the counters, the buffer."""
+    buffer = model.replay_buffer
+    return (
+        [p.detach().clone() for p in model.policy.parameters()],
+        [len(optimizer.state) for optimizer in (model.actor.optimizer, model.critic.optimizer)],
+        {k: v for k, v in vars(model).items() if checkpoint._is_scalar(v)},
+        {k: v for k, v in vars(buffer).items() if checkpoint._is_scalar(v)},
+        buffer.observations.copy(),
+        buffer.tree.nodes.copy(),
+        model.action_space.np_random.bit_generator.state,
+    )
+
+
+def _unchanged(before, after):
+    params, optimizers, counters, buffer, observations, nodes, generator = before
+    return (
+        all(th.equal(a, b) for a, b in zip(params, after[0], strict=True))
+        and (optimizers, counters, buffer, generator) == (after[1], after[2], after[3], after[6])
+        and np.array_equal(observations, after[4])
+        and np.array_equal(nodes, after[5])
+    )
+
+
+def _restore_file(path):
+    """Restore ``path`` into a fresh run; a refusal must leave the run as it was built (then re-raised)."""
+    model, curve = _per_ere_run()
+    before, configuration = _snapshot(model), _configuration(model)
+    try:
+        checkpoint.restore_run_state(model, curve, checkpoint.load(path, ("job",), checkpoint.size_bound(model)), 10**4)
+    except checkpoint.CheckpointError:
+        assert _unchanged(before, _snapshot(model)), "a refused restore changed the run"
+        raise
+    return model, configuration
+
+
 def _restore(meta, arrays, tmp_path, name="run"):
     path = tmp_path / f"{name}.ckpt.npz"
     with open(path, "wb") as file:
         np.savez_compressed(file, meta=np.array(json.dumps(meta)), **arrays)
-    model, curve = _per_ere_run()
-    before = _configuration(model)
-    checkpoint.restore_run_state(model, curve, checkpoint.load(path, ("job",), checkpoint.size_bound(model)), 10**4)
-    return model, before
+    return _restore_file(path)
 
 
 def test_a_zoo_setting_run_past_a_full_buffer_comes_back(saved_run, tmp_path):
@@ -395,6 +428,85 @@ def test_whatever_a_file_holds_the_restore_raises_checkpoint_error_or_leaves_the
         checkpoint.run_state(model, run.LearningCurve(envs.evaluation_env("Pendulum-v1", 0), 100, 1))
         restored += 1
     assert refused and restored  # both branches ran: most mutations are refused, a counter within bounds is not
+
+
+def _leaves(value, path=()):
+    """Every (path, value) of a decoded state: through mappings, lists and tuples, down to scalars, tensors, arrays."""
+    yield path, value
+    if isinstance(value, dict):
+        for key, item in value.items():
+            yield from _leaves(item, (*path, key))
+    elif isinstance(value, (list, tuple)):
+        for index, item in enumerate(value):
+            yield from _leaves(item, (*path, index))
+
+
+def _replaced(value, path, new):
+    """``value`` with the entry at ``path`` replaced by ``new`` (tuples rebuilt)."""
+    if not path:
+        return new
+    head, rest = path[0], path[1:]
+    if isinstance(value, dict):
+        return {**value, head: _replaced(value[head], rest, new)}
+    items = list(value)
+    items[head] = _replaced(items[head], rest, new)
+    return tuple(items) if isinstance(value, tuple) else items
+
+
+def _nasty_value(rng, old):
+    """A value a crafted file could hold in ``old``'s place: an extreme element in an array or tensor of ``old``'s
+    shape, another shape or dtype, a scalar at a bound, a container."""
+    choice = int(rng.integers(6))
+    if isinstance(old, np.ndarray) and old.size and choice < 3:
+        new = old.copy()
+        extreme = [np.iinfo(old.dtype).max if old.dtype.kind in "iu" else 1e30, -1, 2][choice]
+        new.flat[int(rng.integers(old.size))] = extreme if old.dtype.kind != "b" else not new.flat[0]
+        return new
+    if isinstance(old, th.Tensor) and old.numel() and choice < 3:
+        new = old.clone()
+        new.view(-1)[int(rng.integers(old.numel()))] = [1e30, -1.0, 1e4][choice] if old.is_floating_point() else 7
+        return new
+    pool = [-1, 0, 1, 10**6, 2**62, 1.5, 1e29, True, None, "x", [], {}, (1, 2), np.zeros((2, 3)), th.ones(3)]
+    return pool[int(rng.integers(len(pool)))]
+
+
+def test_whatever_values_a_file_holds_the_restore_refuses_and_changes_nothing_or_keeps_the_configuration(
+    saved_run, tmp_path
+):
+    """The property again, over 160 seeded mutations of a real checkpoint's decoded state, arrays and tensors
+    included (an element set to an extreme, a value of another kind, a key dropped), each written by
+    ``checkpoint.save``: the restore raises CheckpointError and leaves the fresh run as built (weights, optimizer
+    state, counters, buffer, generators), or restores the live configuration and trains on."""
+    meta, arrays = saved_run
+    source = tmp_path / "source.ckpt.npz"
+    with open(source, "wb") as file:
+        np.savez_compressed(file, meta=np.array(json.dumps(meta)), **arrays)
+    state = checkpoint.load(source, ("job",))
+    paths = [path for path, _ in _leaves(state) if path]
+    rng = np.random.default_rng(1)
+    refused = restored = 0
+    for trial in range(160):
+        path = paths[int(rng.integers(len(paths)))]
+        old = dict(_leaves(state))[path]
+        if rng.random() < 0.15 and isinstance(dict(_leaves(state))[path[:-1]], dict):
+            parent = dict(_leaves(state))[path[:-1]]
+            mutated = _replaced(state, path[:-1], {k: v for k, v in parent.items() if k != path[-1]})
+        else:
+            mutated = _replaced(state, path, _nasty_value(rng, old))
+        target = tmp_path / "mutated.ckpt.npz"
+        try:
+            checkpoint.save(target, ("job",), {**mutated, "num_timesteps": state["num_timesteps"]})
+        except TypeError:  # a value encode itself refuses to write: no file to read
+            continue
+        try:
+            model, configuration = _restore_file(target)
+        except checkpoint.CheckpointError:
+            refused += 1
+            continue
+        assert _configuration(model) == configuration, (trial, path)
+        model.learn(16, reset_num_timesteps=False)
+        restored += 1
+    assert refused > 100 and restored  # weights and moments set within bounds are learned values: restored
 
 
 @pytest.mark.parametrize(
@@ -542,8 +654,12 @@ def test_a_checkpoint_that_is_not_a_regular_file_is_refused(saved_run, tmp_path)
     """A committed link (to /dev/stdin, say) is never opened: the runner and --list would wait on it."""
     link = tmp_path / "link.ckpt.npz"
     link.symlink_to("/dev/null")
-    with pytest.raises(checkpoint.CheckpointError, match="regular file"):
+    with pytest.raises(checkpoint.CheckpointError, match="symbolic link"):  # never followed
         checkpoint.read_meta(link)
+    fifo = tmp_path / "fifo.ckpt.npz"
+    os.mkfifo(fifo)
+    with pytest.raises(checkpoint.CheckpointError, match="regular file"):  # opened without waiting for a writer
+        checkpoint.load(fifo, ("job",))
 
 
 def test_touching_save_now_makes_a_run_write_its_checkpoint_at_its_next_rollout(tmp_path, monkeypatch):
@@ -572,3 +688,52 @@ def test_touching_save_now_makes_a_run_write_its_checkpoint_at_its_next_rollout(
     monkeypatch.setattr(checkpoint, "save", counting)
     model.learn(120, callback=[curve, Touch(), callback])
     assert writes == [40] and checkpoint.read_meta(saved)["step"] == 40 and model.num_timesteps == 120
+
+
+@pytest.mark.parametrize(
+    "name, value, message", [("actions", 2.0, "outside the action space"), ("dones", 5.0, "0 and 1")]
+)
+def test_stored_rows_a_run_never_stores_are_refused(saved_run, tmp_path, name, value, message):
+    """SB3 stores a Box action scaled to [-1, 1] and episode ends as 0 or 1: a row past them would index out of
+    range or weigh a target wrongly at the first update."""
+    meta, arrays = saved_run
+    source = tmp_path / "source.ckpt.npz"
+    with open(source, "wb") as file:
+        np.savez_compressed(file, meta=np.array(json.dumps(meta)), **arrays)
+    state = checkpoint.load(source, ("job",))
+    rows = state["buffer"][name].copy()
+    rows[7] = value
+    target = tmp_path / "rows.ckpt.npz"
+    checkpoint.save(target, ("job",), {**state, "buffer": {**state["buffer"], name: rows}})
+    with pytest.raises(checkpoint.CheckpointError, match=message):
+        _restore_file(target)
+
+
+def test_a_format_1_checkpoint_every_next_observation_uncompressed_still_restores(tmp_path):
+    model, curve = _per_ere_run()
+    model.learn(200, callback=curve)
+    state = checkpoint.run_state(model, curve)
+    rows = model.replay_buffer.pos
+    state["buffer"]["next_observations"] = model.replay_buffer.next_observations[:rows].copy()
+    arrays = {}
+    meta = {"format": 1, "job": ["job"], "step": state["num_timesteps"], "state": checkpoint.encode(state, arrays)}
+    path = tmp_path / "old.ckpt.npz"
+    with open(path, "wb") as file:
+        np.savez(file, meta=np.array(json.dumps(meta)), **arrays)
+    fresh, _ = _restore_file(path)
+    assert np.array_equal(fresh.replay_buffer.next_observations[:rows], model.replay_buffer.next_observations[:rows])
+    assert fresh.num_timesteps == 200
+
+
+def test_a_json_part_that_is_not_text_or_not_a_checkpoints_is_refused(tmp_path):
+    """A text member holding a code point past U+10FFFF (str() raises SystemError there), and a step past any
+    count, are refused as unreadable, in read_meta too (``--list`` and the zoo table read it)."""
+    path = tmp_path / "text.ckpt.npz"
+    with open(path, "wb") as file:
+        np.savez(file, meta=np.frombuffer(b"\xff\xff\xff\x7f", dtype="<U1"))
+    with pytest.raises(checkpoint.CheckpointError, match="cannot be read"):
+        checkpoint.read_meta(path)
+    with open(path, "wb") as file:
+        np.savez(file, meta=np.array(json.dumps({"format": 2, "job": [], "step": 10**400, "state": {}})))
+    with pytest.raises(checkpoint.CheckpointError, match="not a count"):
+        checkpoint.read_meta(path)
