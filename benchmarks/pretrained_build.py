@@ -1,23 +1,30 @@
 """Train an agent with the zoo command and add it to the shipped agents (maintainers), or package one for the hub.
 
     python -m benchmarks.pretrained_build --algo sacd --env CartPole-v1 --seed 0
+    python -m benchmarks.pretrained_build --from-run \
+        docs/results/benchmark/HalfCheetahBulletEnv-v0/sac_per_ere/seed0_1000000.csv
     sb3-maxent package --algo sacd --env CartPole-v1 --pretrained -o hub/sacd-CartPole-v1
 
 ``build`` runs ``sb3-maxent train`` (the YAML entry of ``zoo_configs/``, no override unless
 ``--hyperparams``), evaluates the result over ``--eval-episodes`` deterministic episodes of an env
 seeded with ``--eval-seed`` (the protocol :func:`sb3_maxent.pretrained.evaluate` repeats), and writes
 the agent folder, its model card and its index entry with the checksum and the expected return.
+``--from-run`` ships instead the final model that a finished benchmark run of a ``keep_model`` variant kept beside
+its CSV (the zoo suite's 1M-step runs of the package's entries), with the runner's command for that run, by the
+same evaluation.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import platform
 import shlex
 import shutil
 import sys
 import tempfile
+from pathlib import Path
 from typing import Any
 
 import yaml
@@ -56,7 +63,7 @@ def model_card(algo: str, env_id: str, info: dict[str, Any], hyperparams: dict[s
         + yaml.safe_dump(metadata, sort_keys=False)
         + "---\n\n"
         + f"# {info['class']} ({algo}) on {env_id}\n\n"
-        + f"Trained with sb3_maxent's zoo command for {info['n_timesteps']} steps, seed {info['seed']}:\n\n"
+        + f"Trained for {info['n_timesteps']} steps, seed {info['seed']}, with:\n\n"
         + f"```bash\n{info['command']}\n```\n\n"
         + f"Deterministic return over {info['eval_episodes']} episodes (env seed {info['eval_seed']}): "
         + f"**{info['expected_return']:.2f} ± {info['return_std']:.2f}**.\n\n"
@@ -71,11 +78,10 @@ def model_card(algo: str, env_id: str, info: dict[str, Any], hyperparams: dict[s
 def build(
     algo: str, env_id: str, seed: int, overrides: list[str], eval_episodes: int, eval_seed: int
 ) -> dict[str, Any]:
+    """Train the agent with the zoo command (``sb3-maxent train``, the entry of ``zoo_configs/``) and ship it."""
     import subprocess
 
-    from sb3_maxent.registry import ALGO_CLASSES, algo_class
     from sb3_maxent.zoo.agents import find_run
-    from sb3_maxent.zoo.hyperparams import read_entry
 
     command = ["train", "--algo", algo, "--env", env_id, "--seed", str(seed), "--eval-freq", "-1"]
     command += ["--eval-episodes", "0"] + (["--hyperparams", *overrides] if overrides else [])
@@ -85,16 +91,70 @@ def build(
         if subprocess.run(train, check=False).returncode:  # noqa: S603 (our own command and arguments)
             raise SystemExit("training failed")
         run = find_run(logs, algo, env_id)
-        folder_name = f"{algo}/{env_id}"
-        folder = pretrained.AGENTS_DIR / folder_name
-        if folder.exists():
-            shutil.rmtree(folder)
-        folder.mkdir(parents=True)
-        model_name = f"{algo}-{env_id}.zip"
-        shutil.copy(run / f"{env_id}.zip", folder / model_name)
+        folder = _new_folder(algo, env_id)
+        shutil.copy(run / f"{env_id}.zip", folder / _model_name(algo, env_id))
         for name in ("config.yml", "vecnormalize.pkl"):
             if (run / env_id / name).is_file():
                 shutil.copy(run / env_id / name, folder / name)
+    # quoted: pastes into a shell as it is
+    return _ship(algo, env_id, seed, "sb3-maxent " + shlex.join(command), eval_episodes, eval_seed)
+
+
+def build_from_run(csv_path: Path, eval_episodes: int, eval_seed: int) -> dict[str, Any]:
+    """Ship the model a finished benchmark run kept (a ``keep_model`` variant: ``benchmarks.run.model_file``) as
+    its zoo entry's agent, so that a 1M-step run is not trained twice. The agent's command is the runner's, for that
+    one run; its ``config.yml`` is the entry the run trained (the variant's zoo entry at the run's budget)."""
+    from benchmarks.run import Job, model_file
+    from benchmarks.suites import SUITES
+    from sb3_maxent.zoo.hyperparams import read_entry
+
+    with open(csv_path, newline="") as file:
+        first = next(csv.DictReader(file), None)
+    if first is None:
+        raise SystemExit(f"{csv_path}: no rows")
+    job = Job(first["suite"], first["variant"], first["env_id"], int(first["seed"]), int(first["n_timesteps"]))
+    variant = SUITES[job.suite].variants[job.variant]
+    if not variant.keep_model or variant.zoo_entry is None or variant.kwargs:
+        raise SystemExit(f"{job.variant!r} of the {job.suite} suite keeps no model of an unchanged zoo entry")
+    out = csv_path.parents[2]  # <out>/<env>/<variant>/seed<k>_<steps>.csv
+    if job.path(out).resolve() != csv_path.resolve():
+        raise SystemExit(f"{csv_path}: its rows are of another run ({job.path(out)})")
+    model = model_file(job, out)
+    if not model.is_file():
+        raise SystemExit(f"{csv_path}: the model its run kept, {model}, is missing")
+    algo, conf_file = variant.zoo_entry
+    entry = read_entry(conf_file, job.env_id) if conf_file is not None else {}
+    folder = _new_folder(algo, job.env_id)
+    shutil.copy(model, folder / _model_name(algo, job.env_id))
+    config = {job.env_id: {**entry, "n_timesteps": job.steps}}
+    (folder / "config.yml").write_text(yaml.safe_dump(config, sort_keys=True))
+    command = ["python", "-m", "benchmarks.run", "--suite", job.suite, "--variants", job.variant]
+    command += ["--envs", job.env_id, "--seeds", str(job.seed), "--steps", str(job.steps)]
+    return _ship(algo, job.env_id, job.seed, shlex.join(command), eval_episodes, eval_seed)
+
+
+def _model_name(algo: str, env_id: str) -> str:
+    return f"{algo}-{env_id}.zip"
+
+
+def _new_folder(algo: str, env_id: str) -> Path:
+    """The agent's folder, emptied."""
+    folder = pretrained.AGENTS_DIR / algo / env_id
+    if folder.exists():
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True)
+    return folder
+
+
+def _ship(algo: str, env_id: str, seed: int, command: str, eval_episodes: int, eval_seed: int) -> dict[str, Any]:
+    """Evaluate the agent in its folder as :func:`sb3_maxent.pretrained.evaluate` will, and write its index entry,
+    model card and records."""
+    from sb3_maxent.registry import ALGO_CLASSES, algo_class
+    from sb3_maxent.zoo.hyperparams import read_entry
+
+    folder_name = f"{algo}/{env_id}"
+    folder = pretrained.AGENTS_DIR / folder_name
+    model_name = _model_name(algo, env_id)
     info: dict[str, Any] = {
         "algo": algo,
         "env_id": env_id,
@@ -103,7 +163,7 @@ def build(
         "model": model_name,
         "sha256": pretrained.sha256(folder / model_name),
         "seed": seed,
-        "command": "sb3-maxent " + shlex.join(command),  # quoted: pastes into a shell as it is
+        "command": command,
         "eval_episodes": eval_episodes,
         "eval_seed": eval_seed,
         "versions": _versions(),
@@ -131,14 +191,27 @@ def build(
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--algo", required=True)
-    parser.add_argument("--env", required=True)
+    parser.add_argument("--algo")
+    parser.add_argument("--env")
+    parser.add_argument(
+        "--from-run",
+        type=Path,
+        metavar="CSV",
+        help="ship the model this finished benchmark run kept (its CSV), instead of training (no --algo, --env)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--hyperparams", nargs="*", default=[])
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--eval-seed", type=int, default=1000)
     args = parser.parse_args(argv)
-    info = build(args.algo, args.env, args.seed, args.hyperparams, args.eval_episodes, args.eval_seed)
+    if args.from_run is not None:
+        if args.algo or args.env or args.hyperparams:
+            parser.error("--from-run takes the run's algorithm, env and settings: no --algo, --env or --hyperparams")
+        info = build_from_run(args.from_run, args.eval_episodes, args.eval_seed)
+    elif args.algo and args.env:
+        info = build(args.algo, args.env, args.seed, args.hyperparams, args.eval_episodes, args.eval_seed)
+    else:
+        parser.error("give --algo and --env, or --from-run")
     print(json.dumps(info, indent=2))
     return 0
 

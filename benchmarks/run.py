@@ -15,7 +15,10 @@ every 5000 steps (``--eval-freq``) and at the end, on an environment of its own 
 writes ``<out>/<env>/<variant>/seed<k>_<steps>.csv`` when it ends (one row per evaluation: the return, the
 training CPU seconds so far and env-steps per CPU second, which leave the evaluations out, and the diagnostics
 the algorithm logged last: mean Q and target, entropy and its target, alpha, losses) and the CPU it ran on, since
-env-steps per CPU second compare only runs on one kind of CPU. A run whose CSV exists is
+env-steps per CPU second compare only runs on one kind of CPU. A variant that keeps its model (``keep_model``: the
+zoo suite's package entries) also writes the final model, ``seed<k>_<steps>.zip``, before the CSV, so that its
+pretrained agent is built from the run (``python -m benchmarks.pretrained_build --from-run <csv>``) instead of
+training it again. A run whose CSV exists is
 skipped, so a benchmark stopped and started again, here or on another machine with the same ``--out``, resumes
 where it stopped and never repeats a finished run. A run in progress holds ``<csv>.claim``, so processes started
 side by side on one results folder share the plan instead of running the same run twice; the run rewrites it every
@@ -317,6 +320,11 @@ def checkpoint_file(job: Job, out: Path, checkpoint_dir: Path | None = None) -> 
     return checkpoint.checkpoint_path(csv_path)
 
 
+def model_file(job: Job, out: Path) -> Path:
+    """Where a finished run of a ``keep_model`` variant keeps its final model: beside its CSV, ``<csv stem>.zip``."""
+    return job.path(out).with_suffix(".zip")
+
+
 def train(
     model: BaseAlgorithm,
     curve: LearningCurve,
@@ -380,6 +388,11 @@ def run_job(
     curve.evaluate_last()
     path = job.path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
+    if suite.variants[job.variant].keep_model:  # before the CSV, which marks the run done
+        kept = model_file(job, out)
+        tmp_model = kept.with_suffix(f".{os.getpid()}.tmp")
+        model.save(tmp_model)
+        os.replace(tmp_model, kept)
     tmp = path.with_suffix(f".{os.getpid()}.tmp")
     with open(tmp, "w", newline="") as file:
         writer = csv.DictWriter(file, fieldnames=FIELDS)
@@ -493,7 +506,8 @@ def _run_job_in_worker(args: tuple) -> tuple[Job, str]:
         claims.release(job.path(out))
 
 
-def main(argv: list[str] | None = None) -> int:
+def make_parser() -> argparse.ArgumentParser:
+    """The runner's flags (also read back from a pretrained agent's recorded command)."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--suite", choices=list(SUITES), required=True)
     parser.add_argument("--envs", "--env-ids", nargs="+", help="tasks (default: the suite's)")
@@ -510,6 +524,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--eval-freq", type=int, help="steps between evaluations (default: the suite's, else 5000)")
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--list", action="store_true", help="print the plan and what is done; run nothing")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = make_parser()
     args = parser.parse_args(argv)
     try:
         status = _main(parser, args)

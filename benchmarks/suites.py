@@ -71,6 +71,9 @@ class Variant:
     #: the mean of the learning curve, for claims about learning faster); the report's verdict reads them
     claim: str = ""
     claim_measure: str = "final"
+    #: the run's final model is saved beside its CSV (``run.model_file``), for the pretrained agent built from the
+    #: run (``benchmarks.pretrained_build --from-run``): a 1M-step run is not trained twice
+    keep_model: bool = False
 
     def hyperparams(self, env_id: str, common: dict[str, Any], atari: bool = False) -> dict[str, Any]:
         """Constructor arguments for ``env_id`` (``n_timesteps`` and ``n_envs`` removed: the suite sets the budget).
@@ -343,12 +346,14 @@ SUITES["zoo"] = Suite(
         "sac_per_ere": Variant(
             MaxEntSAC,
             zoo_entry=("sac_per_ere", PACKAGE_ZOO_CONFIGS / "sac_per_ere.yml"),
+            keep_model=True,
             claim="the package's PER+ERE entry reaches rl-baselines3-zoo's SAC score in 1M steps",
         ),
         "SB3 SAC (zoo entry)": Variant(SAC, zoo_entry=("sac", RL_ZOO_HYPERPARAMS / "sac.yml")),
         "sac_ere": Variant(
             MaxEntSAC,
             zoo_entry=("sac_ere", PACKAGE_ZOO_CONFIGS / "sac_ere.yml"),
+            keep_model=True,
             claim="the package's ERE entry reaches rl-baselines3-zoo's SAC score in 1M steps",
         ),
     },

@@ -675,6 +675,9 @@ def test_the_zoo_suite_runs_its_baseline_on_two_tasks_and_keeps_checkpoints_wher
     assert baseline == {"HalfCheetahBulletEnv-v0", "HopperBulletEnv-v0"}
     assert {job.env_id for job in jobs if job.variant == "sac_per_ere"} == set(SUITES["zoo"].tasks)
     assert all(job.steps == 1_000_000 for job in jobs) and SUITES["zoo"].eval_freq == 10_000
+    # the package's entries keep their model for the pretrained agent built from the run; the baseline does not
+    assert {name for name, v in SUITES["zoo"].variants.items() if v.keep_model} == {"sac_per_ere", "sac_ere"}
+    assert not any(v.keep_model for name, suite in SUITES.items() if name != "zoo" for v in suite.variants.values())
     # the PER+ERE part (with its baseline) comes before ERE's
     assert max(i for i, job in enumerate(jobs) if job.variant != "sac_ere") < jobs.index(
         next(job for job in jobs if job.variant == "sac_ere")

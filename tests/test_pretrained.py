@@ -186,20 +186,87 @@ def test_build_writes_an_agent_that_meets_its_own_index(tmp_path, monkeypatch):
     assert abs(mean - info["expected_return"]) <= info["tolerance"]
 
 
+def test_a_zoo_runs_kept_model_ships_as_its_entrys_agent(tmp_path, monkeypatch):
+    """A finished run of a keep_model variant keeps its final model beside its CSV; --from-run ships that very file
+    (no second training) with the runner's command, the entry at the run's budget, and the index's evaluation."""
+    from dataclasses import replace
+
+    from benchmarks import run
+    from benchmarks.pretrained_build import build_from_run
+    from benchmarks.pretrained_build import main as build_main
+    from benchmarks.suites import SUITES
+
+    zoo = SUITES["zoo"]
+    small = replace(zoo, tasks={"Pendulum-v1": 300}, seeds={"Pendulum-v1": [0]}, parts=[["sac_per_ere"]])
+    monkeypatch.setitem(SUITES, "zoo", small)
+    out = tmp_path / "results"
+    argv = ["--suite", "zoo", "--variants", "sac_per_ere", "--eval-freq", "150", "--eval-episodes", "1"]
+    assert run.main([*argv, "--out", str(out)]) == 0
+    csv_path = out / "Pendulum-v1" / "sac_per_ere" / "seed0_300.csv"
+    kept = run.model_file(run.Job("zoo", "sac_per_ere", "Pendulum-v1", 0, 300), out)
+    assert csv_path.is_file() and kept == csv_path.with_suffix(".zip") and kept.is_file()
+    monkeypatch.setattr(pretrained, "AGENTS_DIR", tmp_path / "agents")
+    monkeypatch.setattr(pretrained, "INDEX_FILE", tmp_path / "index.json")
+    info = build_from_run(csv_path, eval_episodes=2, eval_seed=7)
+    assert pretrained.available() == [("sac_per_ere", "Pendulum-v1")] and info["class"] == "MaxEntSAC"
+    folder = pretrained.agent_folder("sac_per_ere", "Pendulum-v1")
+    assert info["sha256"] == pretrained.sha256(kept) == pretrained.sha256(folder / info["model"])
+    assert info["n_timesteps"] == 300 and info["seed"] == 0
+    _check_command(info["command"], "sac_per_ere", "Pendulum-v1")
+    assert (folder / "command.txt").read_text().strip() == info["command"]
+    model = pretrained.load("sac_per_ere", "Pendulum-v1")
+    assert type(model.replay_buffer).__name__ == "PrioritizedEREReplayBuffer"
+    mean, _ = pretrained.evaluate("sac_per_ere", "Pendulum-v1")
+    assert abs(mean - info["expected_return"]) <= info["tolerance"]
+    # a run that keeps no model, and a CSV whose rows are of another run, are refused in one line
+    monkeypatch.setitem(
+        SUITES,
+        "zoo",
+        replace(small, variants={"sac_per_ere": replace(small.variants["sac_per_ere"], keep_model=False)}),
+    )
+    with pytest.raises(SystemExit, match="keeps no model"):
+        build_from_run(csv_path, eval_episodes=2, eval_seed=7)
+    monkeypatch.setitem(SUITES, "zoo", small)
+    moved = out / "Pendulum-v1" / "sac_per_ere" / "seed1_300.csv"
+    shutil.copy(csv_path, moved)
+    with pytest.raises(SystemExit, match="of another run"):
+        build_from_run(moved, eval_episodes=2, eval_seed=7)
+    kept.unlink()
+    with pytest.raises(SystemExit, match="is missing"):
+        build_from_run(csv_path, eval_episodes=2, eval_seed=7)
+    with pytest.raises(SystemExit):
+        build_main(["--from-run", str(csv_path), "--algo", "sac_per_ere"])
+
+
 @pytest.mark.parametrize("algo, env_id", AGENTS)
 def test_recorded_command_pastes_into_a_shell(algo, env_id):
     """command.txt is quoted for a shell: split the way a shell splits it, it parses as the train command."""
-    import shlex
-
-    from sb3_maxent.cli import make_parser
 
     command = (pretrained.agent_folder(algo, env_id) / "command.txt").read_text().strip()
     assert command == pretrained.entry(algo, env_id)["command"]
+    _check_command(command, algo, env_id)
+
+
+def _check_command(command, algo, env_id):
+    """The command parses as the train command for the agent, or as the benchmark runner's for one run of the zoo
+    entry whose model the agent is (``pretrained_build --from-run``)."""
+    import shlex
+
+    from benchmarks.run import make_parser as runner_parser
+    from benchmarks.suites import SUITES
+    from sb3_maxent.cli import make_parser
+
     argv = shlex.split(command)
     # a shell reads ( ) ; | & < > outside quotes as operators, not as part of a word
     lexer = shlex.shlex(command, posix=True, punctuation_chars=True)
     lexer.whitespace_split = True
     assert list(lexer) == argv, "an unquoted shell operator in the command"
+    if argv[:3] == ["python", "-m", "benchmarks.run"]:
+        args = runner_parser().parse_args(argv[3:])
+        (variant,) = args.variants
+        assert SUITES[args.suite].variants[variant].zoo_entry[0] == algo
+        assert args.envs == [env_id] and len(args.seeds) == 1
+        return
     assert argv[0] == "sb3-maxent"
     args = make_parser().parse_args(argv[1:])
     assert (args.algo, args.env) == (algo, env_id)
