@@ -108,12 +108,14 @@ def build_from_run(csv_path: Path, eval_episodes: int, eval_seed: int) -> dict[s
     from benchmarks.suites import SUITES
     from sb3_maxent.zoo.hyperparams import read_entry
 
-    with open(csv_path, newline="") as file:
-        first = next(csv.DictReader(file), None)
-    if first is None:
-        raise SystemExit(f"{csv_path}: no rows")
-    job = Job(first["suite"], first["variant"], first["env_id"], int(first["seed"]), int(first["n_timesteps"]))
-    variant = SUITES[job.suite].variants[job.variant]
+    try:
+        with open(csv_path, newline="") as file:
+            first = next(csv.DictReader(file))
+        job = Job(first["suite"], first["variant"], first["env_id"], int(first["seed"]), int(first["n_timesteps"]))
+        variant = SUITES[job.suite].variants[job.variant]
+    except (OSError, StopIteration, KeyError, TypeError, ValueError) as error:
+        what = f"{type(error).__name__}: {error}"
+        raise SystemExit(f"{csv_path}: not a finished run of a suite's variant ({what})") from None
     if not variant.keep_model or variant.zoo_entry is None or variant.kwargs:
         raise SystemExit(f"{job.variant!r} of the {job.suite} suite keeps no model of an unchanged zoo entry")
     out = csv_path.parents[2]  # <out>/<env>/<variant>/seed<k>_<steps>.csv

@@ -231,6 +231,11 @@ def test_a_zoo_runs_kept_model_ships_as_its_entrys_agent(tmp_path, monkeypatch):
     shutil.copy(csv_path, moved)
     with pytest.raises(SystemExit, match="of another run"):
         build_from_run(moved, eval_episodes=2, eval_seed=7)
+    (out / "empty.csv").write_text("")
+    (out / "other.csv").write_text("suite,variant,env_id,seed,n_timesteps\nzoo,SAC++,Pendulum-v1,0,300\n")
+    for name in ("empty.csv", "other.csv", "absent.csv"):
+        with pytest.raises(SystemExit, match="not a finished run of a suite's variant"):
+            build_from_run(out / name, eval_episodes=2, eval_seed=7)
     kept.unlink()
     with pytest.raises(SystemExit, match="is missing"):
         build_from_run(csv_path, eval_episodes=2, eval_seed=7)
