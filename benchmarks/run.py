@@ -152,16 +152,35 @@ def _row_value(name: str, value: Any) -> Any:
     return _number(value, f"a row's {name}", MAX_ROW_NUMBER)
 
 
-def cpu_model() -> str:
-    """The CPU's model name (``/proc/cpuinfo``'s first ``model name``, else :func:`platform.processor`)."""
-    try:
-        with open("/proc/cpuinfo") as file:
-            for line in file:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown"
+#: the instruction sets that change what a run's products cost, as ``/proc/cpuinfo`` flags them, in the order named
+ISA_FLAGS = (("amx_tile", "AMX"), ("avx512_bf16", "AVX-512 BF16"), ("avx512f", "AVX-512"), ("avx2", "AVX2"))
+
+
+def cpu_model(cpuinfo: str | None = None) -> str:
+    """The CPU: ``/proc/cpuinfo``'s first ``model name`` with its family and model numbers and the widest vector
+    instructions it flags (:data:`ISA_FLAGS`), since one model name covers several generations ("AMD EPYC" is a Zen 3
+    with AVX2 only and a Zen 5 with AVX-512 BF16); else :func:`platform.processor`. ``cpuinfo``: that file's text."""
+    if cpuinfo is None:
+        try:
+            with open("/proc/cpuinfo") as file:
+                cpuinfo = file.read()
+        except OSError:
+            cpuinfo = ""
+    first: dict[str, str] = {}
+    for line in cpuinfo.splitlines():
+        if not line.strip():
+            if first:
+                break  # the first processor's block
+            continue
+        key, _, value = line.partition(":")
+        first.setdefault(key.strip(), value.strip())
+    name = first.get("model name")
+    if not name:
+        return platform.processor() or platform.machine() or "unknown"
+    details = [f"family {first['cpu family']} model {first['model']}"] if "cpu family" in first else []
+    flags = set(first.get("flags", "").split())
+    details += [label for flag, label in ISA_FLAGS if flag in flags][:1]
+    return f"{name} ({', '.join(details)})" if details else name
 
 
 @dataclass(frozen=True)

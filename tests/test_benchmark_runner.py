@@ -103,6 +103,19 @@ def test_a_bf16_run_is_not_made_where_bfloat16_has_no_hardware(tmp_path, monkeyp
     assert run.not_runnable_here(run.Job("precision", "SB3 SAC", "Pendulum-v1", 0, 300)) is None
 
 
+def test_one_model_name_of_two_cpu_generations_is_recorded_as_two_cpus():
+    """Speeds compare only runs on one kind of CPU, and "AMD EPYC" names a Zen 3 with AVX2 only and a Zen 5 with
+    AVX-512 BF16: the family, model and widest vector instructions tell them apart."""
+    zen3 = "processor\t: 0\nmodel name\t: AMD EPYC\ncpu family\t: 25\nmodel\t\t: 1\nflags\t\t: fpu sse avx avx2\n\n"
+    zen5 = zen3.replace("25", "26").replace(": 1\n", ": 2\n").replace("avx2", "avx2 avx512f avx512_bf16")
+    sapphire = "model name\t: Intel Xeon\ncpu family\t: 6\nmodel\t\t: 143\nflags\t\t: avx2 avx512f amx_tile\n"
+    assert run.cpu_model(zen3) == "AMD EPYC (family 25 model 1, AVX2)"
+    assert run.cpu_model(zen5 + zen3) == "AMD EPYC (family 26 model 2, AVX-512 BF16)"  # the first processor's
+    assert run.cpu_model(sapphire) == "Intel Xeon (family 6 model 143, AMX)"
+    assert run.cpu_model("model name\t: Some CPU\n") == "Some CPU"
+    assert run.cpu_model("") != ""
+
+
 def test_the_task_table_says_which_cpus_its_speeds_come_from(tmp_path):
     _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 0, 20_000, [-1200, -150], cpu="Xeon", speed=200)
     _fake_run(tmp_path, "precision", "SB3 SAC", "Pendulum-v1", 1, 20_000, [-1200, -150], cpu="EPYC", speed=90)
