@@ -158,7 +158,7 @@ ISA_FLAGS = (("amx_tile", "AMX"), ("avx512_bf16", "AVX-512 BF16"), ("avx512f", "
 
 def cpu_model(cpuinfo: str | None = None) -> str:
     """The CPU: ``/proc/cpuinfo``'s first ``model name`` with its family and model numbers and the widest vector
-    instructions it flags (:data:`ISA_FLAGS`), since one model name covers several generations ("AMD EPYC" is a Zen 3
+    instructions it flags (:data:`ISA_FLAGS`), since one model name covers several generations ("AMD EPYC" named an EPYC
     with AVX2 only and a Zen 5 with AVX-512 BF16); else :func:`platform.processor`. ``cpuinfo``: that file's text."""
     if cpuinfo is None:
         try:

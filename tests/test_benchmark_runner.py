@@ -104,7 +104,7 @@ def test_a_bf16_run_is_not_made_where_bfloat16_has_no_hardware(tmp_path, monkeyp
 
 
 def test_one_model_name_of_two_cpu_generations_is_recorded_as_two_cpus():
-    """Speeds compare only runs on one kind of CPU, and "AMD EPYC" names a Zen 3 with AVX2 only and a Zen 5 with
+    """Speeds compare only runs on one kind of CPU, and "AMD EPYC" named an EPYC with AVX2 only and a Zen 5 with
     AVX-512 BF16: the family, model and widest vector instructions tell them apart."""
     zen3 = "processor\t: 0\nmodel name\t: AMD EPYC\ncpu family\t: 25\nmodel\t\t: 1\nflags\t\t: fpu sse avx avx2\n\n"
     zen5 = zen3.replace("25", "26").replace(": 1\n", ": 2\n").replace("avx2", "avx2 avx512f avx512_bf16")
