@@ -82,7 +82,7 @@ def read_runs(out: Path) -> list[dict[str, Any]]:
                 "auc": float(np.mean([float(r["return_mean"]) for r in rows])),
                 "final_std": _number(last.get("return_std")),
                 "speed": float(last["env_steps_per_cpu_second"]),
-                "cpu": _cpu_of(rows),
+                "cpu": cpu_of(rows),
                 "diagnostics": {key: _number(last.get(key)) for key in DIAGNOSTICS},
                 # resumes from a checkpoint; a CSV older than the runner's checkpoints has no such column
                 "resumed": max(int(r.get("resumed") or 0) for r in rows),
@@ -92,7 +92,7 @@ def read_runs(out: Path) -> list[dict[str, Any]]:
     return runs
 
 
-def _cpu_of(rows: list[dict[str, str]]) -> str:
+def cpu_of(rows: list[dict[str, str]]) -> str:
     """The CPU a run ran on: "" where the run did not record it, and a mark of its own for a run resumed on
     another kind of CPU, whose env-steps per CPU second compare with no other run's."""
     cpus = sorted({row.get("cpu") or "" for row in rows})

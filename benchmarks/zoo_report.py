@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks import checkpoint
+from benchmarks.aggregation import cpu_of
 from benchmarks.run import MAX_SECONDS, Job, checkpoint_file, slug
 from benchmarks.suites import RESULTS_DIR, SUITES, Suite, variant_names
 
@@ -48,7 +49,7 @@ def read_run(path: Path) -> dict[str, Any] | None:
         "std": float(last["return_std"]),
         "cpu_hours": float(last["cpu_seconds"]) / 3600,
         "resumed": int(last.get("resumed") or 0),
-        "cpu": last.get("cpu", ""),
+        "cpu": cpu_of(rows),
     }
 
 
@@ -228,6 +229,16 @@ def page(
             lines.append(
                 f"| {key} | {env_id} | not yet trained to its budget | {budget / 1e6:g}M | 0 | — | — | — | — |"
             )
+    cpus = [
+        f"{ALGO_KEYS.get(row['variant'], row['variant'])} on {row['env_id']} seed {seed}: "
+        + (run["cpu"] or "not recorded")
+        for row in table
+        for seed, run in row["runs"].items()
+        if run is not None
+    ]
+    if cpus:
+        lines += ["", "The CPU of each finished run (its CPU-hours compare only with runs on one kind of CPU): "]
+        lines[-1] += "; ".join(cpus) + "."
     lines += [
         "",
         "rl-baselines3-zoo's published SAC scores at 1M steps: "

@@ -713,7 +713,9 @@ def test_the_zoo_table_lists_untrained_entries_without_a_score_and_finished_runs
     lines = [header]
     for step, value in ((500_000, 1000.0), (900_000, 2700.0), (1_000_000, 2650.0)):
         row = dict.fromkeys(run.FIELDS, "")
-        row.update(step=step, return_mean=value, return_std=12.5, cpu_seconds=36_000.0, resumed=2)
+        row.update(step=step, return_mean=value, return_std=12.5, cpu_seconds=36_000.0, resumed=2, cpu="CPU A")
+        if step == 1_000_000:
+            row["cpu"] = "CPU B"  # resumed on another kind of CPU: its CPU-hours are of both
         lines.append(",".join(str(row[field]) for field in run.FIELDS))
     path.write_text("\n".join(lines) + "\n")
     going = run.Job("zoo", "sac_per_ere", "AntBulletEnv-v0", 0, 1_000_000)
@@ -733,6 +735,7 @@ def test_the_zoo_table_lists_untrained_entries_without_a_score_and_finished_runs
     assert "2000" not in ant  # a run under way shows how far it has come, never a return
     assert "| maxent_sac | HumanoidBulletEnv-v0 | not yet trained to its budget | 20M |" in text
     assert (tmp_path / "figures" / "zoo_hopper.png").is_file()
+    assert "sac_per_ere on HopperBulletEnv-v0 seed 0: several CPUs (CPU A + CPU B)." in text
 
 
 def test_the_speed_settings_share_hyperparameters_and_drop_gsde_where_a_variant_cannot_use_it():
