@@ -16,9 +16,9 @@ writes ``<out>/<env>/<variant>/seed<k>_<steps>.csv`` when it ends (one row per e
 training CPU seconds so far and env-steps per CPU second, which leave the evaluations out, and the diagnostics
 the algorithm logged last: mean Q and target, entropy and its target, alpha, losses) and the CPU it ran on, since
 env-steps per CPU second compare only runs on one kind of CPU. A variant that keeps its model (``keep_model``: the
-zoo suite's package entries) also writes the final model, ``seed<k>_<steps>.zip``, before the CSV, so that its
-pretrained agent is built from the run (``python -m benchmarks.pretrained_build --from-run <csv>``) instead of
-training it again. A run whose CSV exists is
+zoo suite's package entries) also writes the final model, ``seed<k>_<steps>.zip``, and the run's identity,
+``seed<k>_<steps>.json``, before the CSV, so that its pretrained agent is built from the run (``python -m
+benchmarks.pretrained_build --from-run <csv>``) instead of training it again. A run whose CSV exists is
 skipped, so a benchmark stopped and started again, here or on another machine with the same ``--out``, resumes
 where it stopped and never repeats a finished run. A run in progress holds ``<csv>.claim``, so processes started
 side by side on one results folder share the plan instead of running the same run twice; the run rewrites it every
@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import math
 import multiprocessing
 import os
@@ -62,7 +63,7 @@ import platform
 import re
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -340,8 +341,21 @@ def checkpoint_file(job: Job, out: Path, checkpoint_dir: Path | None = None) -> 
 
 
 def model_file(job: Job, out: Path) -> Path:
-    """Where a finished run of a ``keep_model`` variant keeps its final model: beside its CSV, ``<csv stem>.zip``."""
+    """Where a finished run of a ``keep_model`` variant keeps its final model: beside its CSV, ``<csv stem>.zip``,
+    with the run's identity (the job and its evaluation settings) in ``<csv stem>.json`` (:func:`run_record`)."""
     return job.path(out).with_suffix(".zip")
+
+
+def run_record(job: Job, out: Path) -> Path:
+    """The identity of a run whose model is kept: ``suite``, ``variant``, ``env_id``, ``seed``, ``steps``,
+    ``eval_freq`` and ``eval_episodes``, as JSON beside its CSV (what its recorded command re-runs)."""
+    return job.path(out).with_suffix(".json")
+
+
+def _write_atomically(path: Path, write: Any) -> None:
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    write(tmp)
+    os.replace(tmp, path)
 
 
 def train(
@@ -408,10 +422,9 @@ def run_job(
     path = job.path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     if suite.variants[job.variant].keep_model:  # before the CSV, which marks the run done
-        kept = model_file(job, out)
-        tmp_model = kept.with_suffix(f".{os.getpid()}.tmp")
-        model.save(tmp_model)
-        os.replace(tmp_model, kept)
+        _write_atomically(model_file(job, out), model.save)
+        record = {**asdict(job), "eval_freq": eval_freq, "eval_episodes": eval_episodes}
+        _write_atomically(run_record(job, out), lambda tmp: tmp.write_text(json.dumps(record, indent=2) + "\n"))
     tmp = path.with_suffix(f".{os.getpid()}.tmp")
     with open(tmp, "w", newline="") as file:
         writer = csv.DictWriter(file, fieldnames=FIELDS)

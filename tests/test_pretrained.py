@@ -2,6 +2,7 @@
 
 import json
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -218,29 +219,45 @@ def test_a_zoo_runs_kept_model_ships_as_its_entrys_agent(tmp_path, monkeypatch):
     assert type(model.replay_buffer).__name__ == "PrioritizedEREReplayBuffer"
     mean, _ = pretrained.evaluate("sac_per_ere", "Pendulum-v1")
     assert abs(mean - info["expected_return"]) <= info["tolerance"]
-    # a run that keeps no model, and a CSV whose rows are of another run, are refused in one line
-    monkeypatch.setitem(
-        SUITES,
-        "zoo",
-        replace(small, variants={"sac_per_ere": replace(small.variants["sac_per_ere"], keep_model=False)}),
-    )
-    with pytest.raises(SystemExit, match="keeps no model"):
-        build_from_run(csv_path, eval_episodes=2, eval_seed=7)
+    record = json.loads(run.run_record(run.Job("zoo", "sac_per_ere", "Pendulum-v1", 0, 300), out).read_text())
+    job_fields = {"suite": "zoo", "variant": "sac_per_ere", "env_id": "Pendulum-v1", "seed": 0, "steps": 300}
+    assert record == {**job_fields, "eval_freq": 150, "eval_episodes": 1}
+
+    # each refusal is one line and leaves the shipped agent and the index as they were
+    shipped = (pretrained.INDEX_FILE.read_text(), pretrained.sha256(folder / info["model"]))
+
+    def refused(match, path=csv_path):
+        with pytest.raises(SystemExit, match=match):
+            build_from_run(path, eval_episodes=2, eval_seed=7)
+        assert (pretrained.INDEX_FILE.read_text(), pretrained.sha256(folder / info["model"])) == shipped
+
+    no_model = replace(small.variants["sac_per_ere"], keep_model=False)
+    monkeypatch.setitem(SUITES, "zoo", replace(small, variants={"sac_per_ere": no_model}))
+    refused("keeps no model")
     monkeypatch.setitem(SUITES, "zoo", small)
-    moved = out / "Pendulum-v1" / "sac_per_ere" / "seed1_300.csv"
-    shutil.copy(csv_path, moved)
-    with pytest.raises(SystemExit, match="of another run"):
-        build_from_run(moved, eval_episodes=2, eval_seed=7)
+    record_path = csv_path.with_suffix(".json")
+    for forged in ({**record, "seed": 1}, {**record, "env_id": "../../agents"}, {**record, "steps": "300"}, [1]):
+        record_path.write_text(json.dumps(forged))
+        refused("another run" if forged == {**record, "seed": 1} else "not a finished run with a kept model")
+    record_path.write_text(json.dumps(record))
+    other = csv_path.with_name("seed1_300.csv")
+    shutil.copy(csv_path, other)  # a CSV without its record
+    refused("not a finished run with a kept model and its record", other)
     (out / "empty.csv").write_text("")
-    (out / "other.csv").write_text("suite,variant,env_id,seed,n_timesteps\nzoo,SAC++,Pendulum-v1,0,300\n")
-    for name in ("empty.csv", "other.csv", "absent.csv"):
-        with pytest.raises(SystemExit, match="not a finished run of a suite's variant"):
-            build_from_run(out / name, eval_episodes=2, eval_seed=7)
+    for name in ("empty.csv", "absent.csv"):
+        refused("not a finished run with a kept model and its record", out / name)
+    # a model that did not train the run's steps: built aside and refused, the shipped agent kept
+    from sb3_maxent import MaxEntSAC
+
+    hyperparams = small.hyperparams("sac_per_ere", "Pendulum-v1")
+    MaxEntSAC(hyperparams.pop("policy"), "Pendulum-v1", **hyperparams).save(kept)
+    refused("trained 0 steps, not its run's 300")
+    assert not (folder.parent / ".Pendulum-v1.new").exists()
     kept.unlink()
-    with pytest.raises(SystemExit, match="is missing"):
-        build_from_run(csv_path, eval_episodes=2, eval_seed=7)
-    with pytest.raises(SystemExit):
-        build_main(["--from-run", str(csv_path), "--algo", "sac_per_ere"])
+    refused("is missing")
+    for flags in (["--algo", "sac_per_ere"], ["--seed", "0"]):
+        with pytest.raises(SystemExit):
+            build_main(["--from-run", str(csv_path), *flags])
 
 
 @pytest.mark.parametrize("algo, env_id", AGENTS)
@@ -267,10 +284,15 @@ def _check_command(command, algo, env_id):
     lexer.whitespace_split = True
     assert list(lexer) == argv, "an unquoted shell operator in the command"
     if argv[:3] == ["python", "-m", "benchmarks.run"]:
+        from benchmarks.pretrained_build import RERUN_OUT
+        from benchmarks.run import plan
+        from benchmarks.suites import RESULTS_DIR
+
         args = runner_parser().parse_args(argv[3:])
-        (variant,) = args.variants
-        assert SUITES[args.suite].variants[variant].zoo_entry[0] == algo
-        assert args.envs == [env_id] and len(args.seeds) == 1
+        (job,) = plan(args.suite, args.envs, args.variants, args.seeds, args.steps)  # that one run
+        assert SUITES[args.suite].variants[job.variant].zoo_entry[0] == algo and job.env_id == env_id
+        assert args.eval_freq is not None and args.eval_episodes is not None
+        assert args.out == Path(RERUN_OUT) != RESULTS_DIR  # where the run's own CSV does not mark it done
         return
     assert argv[0] == "sb3-maxent"
     args = make_parser().parse_args(argv[1:])
