@@ -178,7 +178,8 @@ def cpu_model(cpuinfo: str | None = None) -> str:
     name = first.get("model name")
     if not name:
         return platform.processor() or platform.machine() or "unknown"
-    details = [f"family {first['cpu family']} model {first['model']}"] if "cpu family" in first else []
+    family, number = first.get("cpu family"), first.get("model")
+    details = [f"family {family} model {number}"] if family and number else []
     flags = set(first.get("flags", "").split())
     details += [label for flag, label in ISA_FLAGS if flag in flags][:1]
     return f"{name} ({', '.join(details)})" if details else name
